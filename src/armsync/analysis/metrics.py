@@ -1,0 +1,106 @@
+"""The metrics of ``metrics.json``, computed from a :class:`~armsync.result.Result`.
+
+Definitions (all norms Euclidean over the error vector at one sample):
+
+* errors ``sync = x - x_m``, ``estimate = x_v - x_m``, ``coordination = x - x_v``;
+  velocities ``dx - dx_m``, ``dx_v - dx_m``, ``dx - dx_v`` with ``dx_v`` from Eq. (19);
+* ``peak``: the largest norm over the samples in the window ``[5, 25]`` s (both ends
+  included); ``rms``: ``sqrt(mean(norm^2))`` over those samples; ``at_25``: the norm at
+  the sample ``t = 25`` s; ``at_end``: the norm at the last sample. A window past the
+  end of a stopped run is clipped to the data; a value with no sample is ``null``;
+* ``settling_time_s``: the earliest sample time from which ``|x - x_m|`` stays strictly
+  below 1 cm (1 mm) to the last sample; ``null`` if the last sample is not below;
+* ``max_abs_joint_torque_Nm``: the largest ``|tau_i|`` per joint over all samples;
+* ``t_end_s``: the time the simulation reached (the failure time for a stopped run).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from armsync.models.base import Array
+from armsync.result import Result
+
+#: The window of the error statistics [s].
+WINDOW_S = (5.0, 25.0)
+#: Time of the ``at_25`` value [s].
+T_AT = 25.0
+#: Settling thresholds [m].
+SETTLING_M = {"1cm": 0.01, "1mm": 0.001}
+#: Half a sample period, as a fraction of it: how far a sample may sit from a nominal time.
+_HALF = 0.5
+
+ERROR_PAIRS = {
+    "sync": (("x", "x_m"), ("dx", "dx_m")),
+    "estimate": (("x_v", "x_m"), ("dx_v", "dx_m")),
+    "coordination": (("x", "x_v"), ("dx", "dx_v")),
+}
+
+
+def _opt(value: float) -> float | None:
+    return None if not math.isfinite(value) else float(value)
+
+
+def error_norm(result: Result, a: str, b: str) -> Array:
+    """Per-sample Euclidean norm of ``result[a] - result[b]``."""
+    return np.linalg.norm(result[a] - result[b], axis=1)
+
+
+def error_stats(t: Array, norm: Array, dt: float) -> dict[str, float | None]:
+    """``peak``, ``rms`` over the window, and the values at 25 s and at the end."""
+    tol = _HALF * dt
+    in_window = (t >= WINDOW_S[0] - tol) & (t <= WINDOW_S[1] + tol)
+    w = norm[in_window]
+    at = np.flatnonzero(np.abs(t - T_AT) <= tol)
+    return {
+        "peak": _opt(float(np.max(w))) if w.size else None,
+        "rms": _opt(float(np.sqrt(np.mean(w**2)))) if w.size else None,
+        "at_25": _opt(float(norm[at[0]])) if at.size else None,
+        "at_end": _opt(float(norm[-1])) if norm.size else None,
+    }
+
+
+def settling_time(t: Array, norm: Array, threshold: float) -> float | None:
+    """Earliest sample time from which ``norm`` stays strictly below ``threshold``."""
+    if norm.size == 0 or not norm[-1] < threshold:
+        return None
+    above = np.flatnonzero(~(norm < threshold))
+    return float(t[0]) if above.size == 0 else float(t[above[-1] + 1])
+
+
+def compute_metrics(result: Result) -> dict[str, Any]:
+    """The ``metrics.json`` dictionary of a run (definitions in the module docstring)."""
+    t = result.t
+    dt = result.scenario.simulation.dt
+    errors = {
+        name: {
+            "position": error_stats(t, error_norm(result, *pos), dt),
+            "velocity": error_stats(t, error_norm(result, *vel), dt),
+        }
+        for name, (pos, vel) in ERROR_PAIRS.items()
+    }
+    sync = error_norm(result, "x", "x_m")
+    t_end = result.failure.t_s if result.failure is not None else result.t_end_s
+    return {
+        "scenario": result.scenario.name,
+        "status": result.status,
+        "t_end_s": float(t_end),
+        "failure": result.failure.as_dict() if result.failure is not None else None,
+        "window_s": [WINDOW_S[0], WINDOW_S[1]],
+        "errors": errors,
+        "settling_time_s": {k: settling_time(t, sync, v) for k, v in SETTLING_M.items()},
+        "max_abs_joint_torque_Nm": {
+            "leader": _max_abs(result["tau_m"]),
+            "follower": _max_abs(result["tau"]),
+        },
+        "wall_time_s": float(result.wall_time_s),
+    }
+
+
+def _max_abs(tau: Array) -> list[float | None]:
+    if tau.shape[0] == 0:
+        return [None] * tau.shape[1]
+    return [_opt(float(v)) for v in np.max(np.abs(tau), axis=0)]

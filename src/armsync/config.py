@@ -1,0 +1,265 @@
+"""Validated, frozen configuration of a synchronization scenario.
+
+Every field is checked when the object is built, so an invalid scenario is rejected
+before a run starts, with a message naming the field (``follower_control.K_p``, ...).
+Gain matrices are stored as read-only ``n x n`` arrays.
+
+References
+----------
+.. [1] E. Kyrkjebø and K. Y. Pettersen, "Operational space synchronization of two
+   robot manipulators through a virtual velocity estimate", Proc. 46th IEEE CDC, 2007.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from armsync.models.base import Array
+from armsync.models.planar2 import Planar2
+from armsync.path import TrapezoidalPath
+
+#: Points along the desired path checked for reachability before a run.
+PATH_CHECK_POINTS = 101
+
+#: Tolerance on the asymmetry of a gain matrix, relative to its largest entry.
+SYMMETRY_RTOL = 1e-12
+
+Mode = Literal["continuous", "sampled"]
+FrictionModel = Literal["model", "zero"]
+
+
+def gain_matrix(value: object, n: int, name: str) -> Array:
+    """Build a symmetric positive-definite ``n x n`` gain matrix from a scenario value.
+
+    A number ``k`` means ``k I``, a list of ``n`` numbers a diagonal matrix, and a
+    list of ``n`` rows a full matrix.
+
+    Raises
+    ------
+    ValueError
+        Naming ``name`` when the value has the wrong shape or is not finite,
+        symmetric and positive definite.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number, a list or a matrix, got {value!r}") from None
+    if arr.ndim == 0:
+        mat = float(arr) * np.eye(n)
+    elif arr.ndim == 1 and arr.shape == (n,):
+        mat = np.diag(arr)
+    elif arr.shape == (n, n):
+        mat = arr.copy()
+    else:
+        raise ValueError(f"{name}: expected a number, {n} numbers or a {n}x{n} matrix, "
+                         f"got shape {arr.shape}")
+    if not np.all(np.isfinite(mat)):
+        raise ValueError(f"{name}: must be finite")
+    scale = max(float(np.max(np.abs(mat))), 1.0)
+    if np.max(np.abs(mat - mat.T)) > SYMMETRY_RTOL * scale:
+        raise ValueError(f"{name}: must be symmetric")
+    eig_min = float(np.min(np.linalg.eigvalsh(mat)))
+    if eig_min <= 0.0:
+        raise ValueError(f"{name}: must be positive definite (smallest eigenvalue {eig_min:g})")
+    mat.setflags(write=False)
+    return mat
+
+
+def _vector(value: object, n: int, name: str) -> tuple[float, ...]:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a list of {n} numbers, got {value!r}") from None
+    if arr.shape != (n,):
+        raise ValueError(f"{name}: expected {n} numbers, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: must be finite")
+    return tuple(float(v) for v in arr)
+
+
+def _positive(value: float, name: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{name}: expected a number, got {value!r}")
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name}: must be a finite number > 0, got {value!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class LeaderGains:
+    """Operational-space PD gains of the leader's inverse-dynamics tracker."""
+
+    K_p: Array
+    K_d: Array
+    n: int = 2
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "K_p", gain_matrix(self.K_p, self.n, "leader_control.K_p"))
+        object.__setattr__(self, "K_d", gain_matrix(self.K_d, self.n, "leader_control.K_d"))
+
+
+@dataclass(frozen=True, eq=False)
+class VirtualGains:
+    """Gains ``L1``, ``L2`` of the virtual manipulator, Eq. (10) of [1]_."""
+
+    L1: Array
+    L2: Array
+    n: int = 2
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "L1", gain_matrix(self.L1, self.n, "virtual.L1"))
+        object.__setattr__(self, "L2", gain_matrix(self.L2, self.n, "virtual.L2"))
+        if float(np.min(np.linalg.eigvalsh(self.L2))) <= 0.25:
+            warnings.warn(
+                "virtual.L2: smallest eigenvalue <= 1/4, so the Lyapunov function V_v of "
+                "Eq. (13) is not positive definite and Theorem 1 does not apply",
+                stacklevel=3,
+            )
+
+
+@dataclass(frozen=True, eq=False)
+class FollowerGains:
+    """Gains of the follower's sliding-surface law, Eq. (22)-(28) of [1]_.
+
+    ``friction_model="model"`` uses the follower's friction ``F(x)`` in Eq. (28);
+    ``"zero"`` assumes ``F(x) = 0`` there (the paper's approximate-model experiment).
+    """
+
+    K_p: Array
+    K_d: Array
+    Lambda: Array
+    friction_model: FrictionModel = "model"
+    n: int = 2
+
+    def __post_init__(self) -> None:
+        for name in ("K_p", "K_d", "Lambda"):
+            object.__setattr__(self, name, gain_matrix(getattr(self, name), self.n,
+                                                       f"follower_control.{name}"))
+        if self.friction_model not in ("model", "zero"):
+            raise ValueError("follower_control.friction_model: expected 'model' or 'zero', "
+                             f"got {self.friction_model!r}")
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """Initial operational positions of the three arms (all at rest) and ``z(0)``."""
+
+    x_m: tuple[float, ...]
+    x_v: tuple[float, ...]
+    x: tuple[float, ...]
+    z: tuple[float, ...] = (0.0, 0.0)
+    n: int = 2
+
+    def __post_init__(self) -> None:
+        for name in ("x_m", "x_v", "x", "z"):
+            object.__setattr__(self, name, _vector(getattr(self, name), self.n,
+                                                   f"initial.{name}"))
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """How the closed loop is integrated and sampled.
+
+    Parameters
+    ----------
+    mode : {"continuous", "sampled"}
+        ``"continuous"``: the whole loop as one ODE, adaptive integrator, restarted
+        at the path breakpoints. ``"sampled"``: controllers evaluated at the sample
+        instants with zero-order hold on torques, the virtual manipulator advanced by
+        forward Euler, the arms integrated by RK4 between samples.
+    t_end : float
+        Simulated time [s].
+    sample_rate_hz : float
+        Controller rate in sampled mode, and the output sampling rate in both modes.
+    method, rtol, atol
+        ``scipy.integrate.solve_ivp`` method and tolerances (continuous mode).
+    plant_substeps : int
+        RK4 steps per sample for the arms (sampled mode).
+    singular_threshold : float
+        A run stops as ``"singular"`` when an arm's singularity measure
+        (``|sin q2|`` for the two-link arm) falls below this.
+    divergence_bound : float
+        A run stops as ``"diverged"`` when any state component exceeds this in
+        magnitude (or becomes non-finite).
+    """
+
+    mode: Mode = "continuous"
+    t_end: float = 30.0
+    sample_rate_hz: float = 1000.0
+    method: str = "Radau"
+    rtol: float = 1e-10
+    atol: float = 1e-10
+    plant_substeps: int = 4
+    singular_threshold: float = 1e-3
+    divergence_bound: float = 1e6
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("continuous", "sampled"):
+            raise ValueError(f"simulation.mode: expected 'continuous' or 'sampled', "
+                             f"got {self.mode!r}")
+        for name in ("t_end", "sample_rate_hz", "rtol", "atol", "singular_threshold",
+                     "divergence_bound"):
+            _positive(getattr(self, name), f"simulation.{name}")
+        if self.method not in ("Radau", "LSODA", "BDF", "RK45", "DOP853", "RK23"):
+            raise ValueError(f"simulation.method: unknown solve_ivp method {self.method!r}")
+        if isinstance(self.plant_substeps, bool) or not isinstance(self.plant_substeps, int) \
+                or self.plant_substeps < 1:
+            raise ValueError(f"simulation.plant_substeps: expected an integer >= 1, "
+                             f"got {self.plant_substeps!r}")
+
+    @property
+    def dt(self) -> float:
+        """Sample period [s]."""
+        return 1.0 / self.sample_rate_hz
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples including ``t = 0`` and ``t = t_end``."""
+        return int(round(self.t_end * self.sample_rate_hz)) + 1
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A complete, validated leader-follower synchronization scenario."""
+
+    name: str
+    leader: Planar2
+    follower: Planar2
+    path: TrapezoidalPath
+    leader_control: LeaderGains
+    virtual: VirtualGains
+    follower_control: FollowerGains
+    initial: InitialState
+    simulation: SimSettings = field(default_factory=SimSettings)
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            raise ValueError("name: must be a non-empty string")
+        x0, x1 = np.asarray(self.path.x_start), np.asarray(self.path.x_end)
+        for lam in np.linspace(0.0, 1.0, PATH_CHECK_POINTS):
+            point = (1.0 - lam) * x0 + lam * x1
+            for arm_name, arm in (("leader", self.leader), ("follower", self.follower)):
+                if not arm.reaches(point):
+                    raise ValueError(f"path: the point {point.tolist()} of the path is outside "
+                                     f"the {arm_name} arm's workspace")
+                if arm.singularity_measure(arm.inverse_kinematics(point)) \
+                        < self.simulation.singular_threshold:
+                    raise ValueError(f"path: the point {point.tolist()} of the path is a "
+                                     f"singular configuration of the {arm_name} arm")
+        for field_name, point, arm_name, arm in (
+            ("initial.x_m", self.initial.x_m, "leader", self.leader),
+            ("initial.x_v", self.initial.x_v, "leader (virtual manipulator)", self.leader),
+            ("initial.x", self.initial.x, "follower", self.follower),
+        ):
+            try:
+                q0 = arm.inverse_kinematics(np.asarray(point))
+            except ValueError as exc:
+                raise ValueError(f"{field_name}: {exc} ({arm_name})") from None
+            if arm.singularity_measure(q0) < self.simulation.singular_threshold:
+                raise ValueError(f"{field_name}: {list(point)} is a singular configuration of "
+                                 f"the {arm_name} arm")

@@ -1,0 +1,79 @@
+"""The interface every arm model implements.
+
+A model is constant data plus pure functions of ``(q, dq)``; nothing is cached
+between calls and no call depends on an earlier one.
+
+The joint-space dynamics are
+
+.. math:: M(q)\\ddot q + C(q, \\dot q)\\dot q + F(q)\\dot q + g(q) = \\tau_q
+
+which is Eq. (1) of [1]_ with the viscous friction of Assumption 1.
+
+References
+----------
+.. [1] E. Kyrkjebø and K. Y. Pettersen, "Operational space synchronization of two
+   robot manipulators through a virtual velocity estimate", Proc. 46th IEEE
+   Conference on Decision and Control, 2007.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+@runtime_checkable
+class ArmModel(Protocol):
+    """Kinematics and joint-space dynamics of a fully actuated arm with ``n = m``.
+
+    All quantities are in SI units; angles in radians.
+    """
+
+    @property
+    def n(self) -> int:
+        """Number of joints, equal to the number of operational coordinates."""
+        ...
+
+    def fk(self, q: Array) -> Array:
+        """Direct kinematics ``x = d(q)``, Eq. (5)."""
+        ...
+
+    def jacobian(self, q: Array) -> Array:
+        """Analytical Jacobian ``J(q)`` with ``dx = J(q) dq``, Eq. (2)."""
+        ...
+
+    def jacobian_dot(self, q: Array, dq: Array) -> Array:
+        """Time derivative of the Jacobian along ``dq``."""
+        ...
+
+    def mass_matrix(self, q: Array) -> Array:
+        """Joint-space inertia matrix ``M(q)``, symmetric positive definite."""
+        ...
+
+    def coriolis_matrix(self, q: Array, dq: Array) -> Array:
+        """Coriolis/centripetal matrix from the Christoffel symbols of ``M``."""
+        ...
+
+    def gravity(self, q: Array) -> Array:
+        """Generalized gravity torques ``g(q)``."""
+        ...
+
+    def friction_matrix(self, q: Array) -> Array:
+        """Viscous friction matrix ``F`` (joint space): friction torque ``F dq``."""
+        ...
+
+    def singularity_measure(self, q: Array) -> float:
+        """Non-negative measure that is zero exactly at kinematic singularities."""
+        ...
+
+    def inverse_kinematics(self, x: Array) -> Array:
+        """Joint positions reaching ``x``, on the arm's stated branch."""
+        ...
+
+    def reaches(self, x: Array) -> bool:
+        """Whether ``x`` lies inside the arm's workspace."""
+        ...

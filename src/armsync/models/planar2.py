@@ -1,0 +1,251 @@
+"""Closed-form two-link planar arm with motors (Sciavicco & Siciliano).
+
+The model is the two-link planar arm of [2]_ (Sect. 4.7 / 6.7 of the 1996 edition,
+Sect. 7.3.2 of the 2009 edition): motor 1 at the base, motor 2 at the tip of link 1,
+rotor inertias reflected through the gear ratios including the coupling term
+``k_r2 I_m2`` in ``M12``. The arm moves in a vertical plane with gravity along ``-y``.
+
+The hot path is a set of pure functions of a packed coefficient vector ``c`` and the
+joint state, written so that they can be compiled later (numba) unchanged.
+
+References
+----------
+.. [1] E. Kyrkjebø and K. Y. Pettersen, "Operational space synchronization of two
+   robot manipulators through a virtual velocity estimate", Proc. 46th IEEE CDC, 2007.
+.. [2] L. Sciavicco and B. Siciliano, *Modelling and Control of Robot Manipulators*,
+   McGraw-Hill, 1996.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Literal
+
+import numpy as np
+
+from armsync.models.base import Array
+
+Drive = Literal["voltage", "torque"]
+
+# Indices into the packed coefficient vector used by the pure functions below.
+_A1, _A2, _B11, _B12, _B22, _MLA, _G1, _G2, _F1, _F2 = range(10)
+
+
+def fk(c: Array, q: Array) -> Array:
+    """Tip position ``x = d(q)``, Eq. (5)."""
+    a1, a2 = c[_A1], c[_A2]
+    q12 = q[0] + q[1]
+    return np.array([a1 * math.cos(q[0]) + a2 * math.cos(q12),
+                     a1 * math.sin(q[0]) + a2 * math.sin(q12)])
+
+
+def jacobian(c: Array, q: Array) -> Array:
+    """Analytical Jacobian, Eq. (2)."""
+    a1, a2 = c[_A1], c[_A2]
+    s1, c1 = math.sin(q[0]), math.cos(q[0])
+    s12, c12 = math.sin(q[0] + q[1]), math.cos(q[0] + q[1])
+    return np.array([[-a1 * s1 - a2 * s12, -a2 * s12],
+                     [a1 * c1 + a2 * c12, a2 * c12]])
+
+
+def jacobian_dot(c: Array, q: Array, dq: Array) -> Array:
+    """Time derivative of the Jacobian along ``dq``."""
+    a1, a2 = c[_A1], c[_A2]
+    s1, c1 = math.sin(q[0]), math.cos(q[0])
+    s12, c12 = math.sin(q[0] + q[1]), math.cos(q[0] + q[1])
+    w1, w12 = dq[0], dq[0] + dq[1]
+    return np.array([[-a1 * c1 * w1 - a2 * c12 * w12, -a2 * c12 * w12],
+                     [-a1 * s1 * w1 - a2 * s12 * w12, -a2 * s12 * w12]])
+
+
+def mass_matrix(c: Array, q: Array) -> Array:
+    """Joint-space inertia matrix of [2]_ (``B(q)`` there)."""
+    cos2 = math.cos(q[1])
+    b11 = c[_B11] + 2.0 * c[_MLA] * cos2
+    b12 = c[_B12] + c[_MLA] * cos2
+    return np.array([[b11, b12], [b12, c[_B22]]])
+
+
+def coriolis_matrix(c: Array, q: Array, dq: Array) -> Array:
+    """Christoffel-consistent Coriolis matrix, so that ``dM/dt - 2C`` is skew-symmetric."""
+    h = -c[_MLA] * math.sin(q[1])
+    return np.array([[h * dq[1], h * (dq[0] + dq[1])], [-h * dq[0], 0.0]])
+
+
+def gravity(c: Array, q: Array) -> Array:
+    """Generalized gravity torques for gravity along ``-y``."""
+    g2 = c[_G2] * math.cos(q[0] + q[1])
+    return np.array([c[_G1] * math.cos(q[0]) + g2, g2])
+
+
+def friction_matrix(c: Array) -> Array:
+    """Diagonal joint viscous-friction matrix."""
+    return np.array([[c[_F1], 0.0], [0.0, c[_F2]]])
+
+
+@dataclass(frozen=True)
+class Planar2:
+    """Two-link planar arm with motors; ``Planar2()`` is the paper's leader arm.
+
+    Parameters follow the names of Sect. 6 of [1]_; every one can be overridden by
+    keyword, e.g. ``Planar2(a1=1.2, a2=1.2)`` is the paper's follower.
+
+    Parameters
+    ----------
+    a1, a2 : float
+        Link lengths [m].
+    l1, l2 : float
+        Distances from the joints to the link centres of mass [m].
+    m_l1, m_l2 : float
+        Link masses [kg].
+    I_l1, I_l2 : float
+        Link inertias about their centres of mass [kg m^2].
+    k_r1, k_r2 : float
+        Gear reduction ratios.
+    m_m1, m_m2 : float
+        Motor masses [kg]; motor 2 sits at the tip of link 1 (motor 1 at the base
+        does not move and so does not enter the dynamics).
+    I_m1, I_m2 : float
+        Rotor inertias [kg m^2].
+    F_m1, F_m2 : float
+        Motor viscous friction [N m s/rad].
+    R_a1, R_a2 : float
+        Armature resistances [ohm].
+    k_t1, k_t2 : float
+        Torque constants [N m/A].
+    k_v1, k_v2 : float
+        Back-EMF constants [V s/rad].
+    g0 : float
+        Gravity acceleration along ``-y`` [m/s^2].
+    drive : {"voltage", "torque"}
+        ``"voltage"``: joint viscous friction ``k_r^2 (F_m + k_t k_v / R_a)`` (the
+        back-EMF damping of a voltage-driven motor, [2]_ Sect. 6.7); ``"torque"``:
+        ``k_r^2 F_m`` (current-driven motor, no back-EMF damping).
+    """
+
+    a1: float = 1.0
+    a2: float = 1.0
+    l1: float = 0.5
+    l2: float = 0.5
+    m_l1: float = 50.0
+    m_l2: float = 50.0
+    I_l1: float = 10.0
+    I_l2: float = 10.0
+    k_r1: float = 100.0
+    k_r2: float = 100.0
+    m_m1: float = 5.0
+    m_m2: float = 5.0
+    I_m1: float = 0.001
+    I_m2: float = 0.001
+    F_m1: float = 0.001
+    F_m2: float = 0.001
+    R_a1: float = 10.0
+    R_a2: float = 10.0
+    k_t1: float = 2.0
+    k_t2: float = 2.0
+    k_v1: float = 2.0
+    k_v2: float = 2.0
+    g0: float = 9.81
+    drive: Drive = "voltage"
+    coeffs: Array = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if f.name in ("drive", "coeffs"):
+                continue
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"Planar2.{f.name}: expected a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"Planar2.{f.name}: must be finite, got {value!r}")
+            if f.name in ("a1", "a2", "R_a1", "R_a2") and value <= 0.0:
+                raise ValueError(f"Planar2.{f.name}: must be > 0, got {value!r}")
+            if value < 0.0:
+                raise ValueError(f"Planar2.{f.name}: must be >= 0, got {value!r}")
+        if self.drive not in ("voltage", "torque"):
+            raise ValueError(f"Planar2.drive: expected 'voltage' or 'torque', got {self.drive!r}")
+        object.__setattr__(self, "coeffs", self._pack())
+
+    def _pack(self) -> Array:
+        a1, a2, l1, l2 = self.a1, self.a2, self.l1, self.l2
+        b11 = (self.I_l1 + self.m_l1 * l1**2 + self.k_r1**2 * self.I_m1 + self.I_l2
+               + self.m_l2 * (a1**2 + l2**2) + self.I_m2 + self.m_m2 * a1**2)
+        b12 = self.I_l2 + self.m_l2 * l2**2 + self.k_r2 * self.I_m2
+        b22 = self.I_l2 + self.m_l2 * l2**2 + self.k_r2**2 * self.I_m2
+        mla = self.m_l2 * a1 * l2
+        g1 = (self.m_l1 * l1 + self.m_m2 * a1 + self.m_l2 * a1) * self.g0
+        g2 = self.m_l2 * l2 * self.g0
+        f1, f2 = self.joint_friction()
+        c = np.array([a1, a2, b11, b12, b22, mla, g1, g2, f1, f2], dtype=float)
+        c.setflags(write=False)
+        return c
+
+    def joint_friction(self) -> tuple[float, float]:
+        """Viscous friction at the two joints for the selected drive [N m s/rad]."""
+        if self.drive == "voltage":
+            return (self.k_r1**2 * (self.F_m1 + self.k_t1 * self.k_v1 / self.R_a1),
+                    self.k_r2**2 * (self.F_m2 + self.k_t2 * self.k_v2 / self.R_a2))
+        return (self.k_r1**2 * self.F_m1, self.k_r2**2 * self.F_m2)
+
+    @property
+    def n(self) -> int:
+        """Number of joints (2)."""
+        return 2
+
+    def fk(self, q: Array) -> Array:
+        """Tip position ``x = d(q)``, Eq. (5)."""
+        return fk(self.coeffs, q)
+
+    def jacobian(self, q: Array) -> Array:
+        """Analytical Jacobian, Eq. (2)."""
+        return jacobian(self.coeffs, q)
+
+    def jacobian_dot(self, q: Array, dq: Array) -> Array:
+        """Time derivative of the Jacobian along ``dq``."""
+        return jacobian_dot(self.coeffs, q, dq)
+
+    def mass_matrix(self, q: Array) -> Array:
+        """Joint-space inertia matrix."""
+        return mass_matrix(self.coeffs, q)
+
+    def coriolis_matrix(self, q: Array, dq: Array) -> Array:
+        """Christoffel-consistent Coriolis matrix."""
+        return coriolis_matrix(self.coeffs, q, dq)
+
+    def gravity(self, q: Array) -> Array:
+        """Generalized gravity torques."""
+        return gravity(self.coeffs, q)
+
+    def friction_matrix(self, q: Array) -> Array:
+        """Joint viscous-friction matrix (independent of ``q`` here)."""
+        return friction_matrix(self.coeffs)
+
+    def singularity_measure(self, q: Array) -> float:
+        """``|sin q2|``: zero when the arm is stretched out or folded back."""
+        return abs(math.sin(q[1]))
+
+    def reaches(self, x: Array) -> bool:
+        """Whether ``x`` lies in the annulus ``|a1 - a2| <= |x| <= a1 + a2``."""
+        r = math.hypot(x[0], x[1])
+        return abs(self.a1 - self.a2) <= r <= self.a1 + self.a2
+
+    def inverse_kinematics(self, x: Array) -> Array:
+        """Joint positions reaching ``x`` with the elbow ``q2`` in ``(0, pi)``.
+
+        Raises
+        ------
+        ValueError
+            If ``x`` is outside the workspace or on its boundary (singular).
+        """
+        a1, a2 = self.a1, self.a2
+        c2 = (x[0] ** 2 + x[1] ** 2 - a1**2 - a2**2) / (2.0 * a1 * a2)
+        if not -1.0 < c2 < 1.0:
+            raise ValueError(
+                f"position {list(map(float, x))} is outside the open workspace of a "
+                f"two-link arm with a1={a1}, a2={a2}"
+            )
+        s2 = math.sqrt(1.0 - c2 * c2)
+        q2 = math.atan2(s2, c2)
+        q1 = math.atan2(x[1], x[0]) - math.atan2(a2 * s2, a1 + a2 * c2)
+        return np.array([q1, q2])

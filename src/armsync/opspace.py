@@ -1,0 +1,84 @@
+"""Operational-space (Khatib) dynamics derived from any joint-space model.
+
+With ``dx = J dq`` and ``ddx = J ddq + dJ dq`` the joint-space model (1) of [1]_
+becomes the operational-space model (3)
+
+.. math::
+    M_x \\ddot x + C_x \\dot x + F_x \\dot x + g_x = \\tau_x,\\qquad \\tau_q = J^T \\tau_x,
+
+    M_x = J^{-T} M J^{-1},\\quad C_x = J^{-T}(C - M J^{-1} \\dot J) J^{-1},\\quad
+    F_x = J^{-T} F J^{-1},\\quad g_x = J^{-T} g.
+
+This ``C_x`` keeps property P2 (``dM_x/dt - 2 C_x`` skew-symmetric) when ``C`` does.
+Every controller in the package takes its operational-space terms from here.
+
+References
+----------
+.. [1] E. Kyrkjebø and K. Y. Pettersen, "Operational space synchronization of two
+   robot manipulators through a virtual velocity estimate", Proc. 46th IEEE CDC, 2007.
+.. [2] O. Khatib, "A unified approach for motion and force control of robot
+   manipulators: the operational space formulation", IEEE J. Robot. Autom., 1987.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from armsync.models.base import Array, ArmModel
+
+
+class OpSpaceTerms(NamedTuple):
+    """Operational-space quantities of one arm at one state (Eq. (2)-(3) of [1]_)."""
+
+    x: Array
+    dx: Array
+    J: Array
+    J_inv: Array
+    M_x: Array
+    C_x: Array
+    F_x: Array
+    g_x: Array
+
+
+def opspace_from_joint(
+    M: Array, C: Array, F: Array, g: Array, J: Array, dJ: Array
+) -> tuple[Array, Array, Array, Array, Array]:
+    """Map joint-space terms to operational space; returns ``(M_x, C_x, F_x, g_x, J^-1)``.
+
+    Pure array function (the compilable core of this module).
+    """
+    J_inv = np.linalg.inv(J)
+    J_inv_T = J_inv.T
+    M_x = J_inv_T @ M @ J_inv
+    C_x = J_inv_T @ (C - M @ J_inv @ dJ) @ J_inv
+    F_x = J_inv_T @ F @ J_inv
+    g_x = J_inv_T @ g
+    return M_x, C_x, F_x, g_x, J_inv
+
+
+def opspace_terms(model: ArmModel, q: Array, dq: Array) -> OpSpaceTerms:
+    """Operational-space dynamics of ``model`` at ``(q, dq)``, Eq. (3) of [1]_."""
+    J = model.jacobian(q)
+    M_x, C_x, F_x, g_x, J_inv = opspace_from_joint(
+        model.mass_matrix(q),
+        model.coriolis_matrix(q, dq),
+        model.friction_matrix(q),
+        model.gravity(q),
+        J,
+        model.jacobian_dot(q, dq),
+    )
+    return OpSpaceTerms(model.fk(q), J @ dq, J, J_inv, M_x, C_x, F_x, g_x)
+
+
+def joint_torque(J: Array, tau_x: Array) -> Array:
+    """Joint torques producing the operational force ``tau_x``: ``tau_q = J^T tau_x``."""
+    return J.T @ tau_x
+
+
+def joint_acceleration(model: ArmModel, q: Array, dq: Array, tau_q: Array) -> Array:
+    """Forward dynamics of Eq. (1): ``ddq = M^-1 (tau_q - C dq - F dq - g)``."""
+    rhs = (tau_q - model.coriolis_matrix(q, dq) @ dq - model.friction_matrix(q) @ dq
+           - model.gravity(q))
+    return np.linalg.solve(model.mass_matrix(q), rhs)

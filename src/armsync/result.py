@@ -1,0 +1,87 @@
+"""The outcome of a run: named time series, the scenario, the status and the versions."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+
+from armsync.config import Scenario
+from armsync.models.base import Array
+
+if TYPE_CHECKING:  # pragma: no cover
+    pass
+
+Status = Literal["ok", "singular", "diverged"]
+ArmName = Literal["leader", "virtual", "follower"]
+
+#: Signals of a run, each an array of shape ``(len(t), n)``, in the order they are saved.
+SIGNALS = ("x_d", "dx_d", "x_m", "dx_m", "x_v", "dx_v", "x", "dx", "e_v", "z", "e", "s",
+           "q_m", "dq_m", "q_v", "q", "dq", "tau_m", "tau")
+
+
+@dataclass(frozen=True)
+class Failure:
+    """Why and when a run stopped early."""
+
+    arm: ArmName
+    t_s: float
+    reason: str
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {"arm": self.arm, "t_s": self.t_s, "reason": self.reason}
+
+
+@dataclass(frozen=True, eq=False)
+class Result:
+    """Time series of one closed-loop run, sampled at the controller rate.
+
+    ``result["x_m"]`` is the leader's tip position, shape ``(len(result.t), n)``; see
+    :data:`SIGNALS` for the names (suffix ``_m`` leader, ``_v`` virtual, none follower).
+    """
+
+    scenario: Scenario
+    t: Array
+    signals: dict[str, Array]
+    status: Status
+    failure: Failure | None
+    wall_time_s: float
+    versions: dict[str, str] = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> Array:
+        """The signal called ``name``."""
+        try:
+            return self.signals[name]
+        except KeyError:
+            raise KeyError(f"unknown signal {name!r}; known: {', '.join(self.signals)}") from None
+
+    @property
+    def t_end_s(self) -> float:
+        """Time of the last sample [s]."""
+        return float(self.t[-1]) if len(self.t) else 0.0
+
+    def metrics(self) -> dict[str, Any]:
+        """The metrics dictionary of ``metrics.json`` (see :mod:`armsync.analysis.metrics`)."""
+        from armsync.analysis.metrics import compute_metrics  # facade, flows forward
+
+        return compute_metrics(self)
+
+    def save(self, directory: str | Path) -> dict[str, Path]:
+        """Write ``figure2.png``, ``timeseries.csv``, ``metrics.json`` and ``scenario.toml``."""
+        from armsync.outputs import save_result  # facade, flows forward
+
+        return save_result(self, Path(directory))
+
+    def truncated(self, n_samples: int) -> Result:
+        """The first ``n_samples`` samples of this result (used when a run stops early)."""
+        return Result(self.scenario, self.t[:n_samples],
+                      {k: v[:n_samples] for k, v in self.signals.items()},
+                      self.status, self.failure, self.wall_time_s, self.versions)
+
+
+def empty_signals(n_samples: int, n: int) -> dict[str, Array]:
+    """Preallocated, NaN-filled signal arrays."""
+    return {name: np.full((n_samples, n), np.nan) for name in SIGNALS}

@@ -1,0 +1,167 @@
+"""Scenario files (TOML) and the built-in scenarios.
+
+A scenario file has the tables ``[leader]``, ``[follower]`` (two-link arm parameters
+by the paper's names), ``[path]``, ``[leader_control]``, ``[virtual]``,
+``[follower_control]``, ``[initial]`` and ``[simulation]``, and the keys ``name`` and
+``description``. ``base = "paper"`` starts from a built-in scenario and overrides only
+what the file sets. Every key is checked: an unknown one is an error naming it.
+``armsync scenarios --show paper`` prints a complete file to start from.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from armsync.config import (
+    FollowerGains,
+    InitialState,
+    LeaderGains,
+    Scenario,
+    SimSettings,
+    VirtualGains,
+)
+from armsync.models.planar2 import Planar2
+from armsync.path import TrapezoidalPath
+
+_TOP_KEYS = {"name", "description", "base"}
+_TABLES: dict[str, type] = {
+    "leader": Planar2, "follower": Planar2, "path": TrapezoidalPath,
+    "leader_control": LeaderGains, "virtual": VirtualGains,
+    "follower_control": FollowerGains, "initial": InitialState, "simulation": SimSettings,
+}
+#: Fields of the config classes that are derived, not set from files.
+_HIDDEN = {"coeffs", "n"}
+
+
+class ScenarioError(ValueError):
+    """An invalid scenario file or value; the message names the field."""
+
+
+def scenario_names() -> list[str]:
+    """Names of the built-in scenarios."""
+    files = resources.files("armsync.scenarios").iterdir()
+    return sorted(f.name.removesuffix(".toml") for f in files if f.name.endswith(".toml"))
+
+
+def builtin_text(name: str) -> str:
+    """The TOML text of the built-in scenario ``name``."""
+    if name not in scenario_names():
+        raise ScenarioError(f"unknown scenario {name!r}; built-in: {', '.join(scenario_names())}")
+    return resources.files("armsync.scenarios").joinpath(f"{name}.toml").read_text("utf-8")
+
+
+def _read(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
+    path = Path(name_or_path)
+    if isinstance(name_or_path, str) and name_or_path in scenario_names():
+        text, origin = builtin_text(name_or_path), f"built-in scenario {name_or_path!r}"
+    elif path.is_file():
+        text, origin = path.read_text("utf-8"), str(path)
+    else:
+        raise ScenarioError(f"scenario {str(name_or_path)!r} is neither a built-in "
+                            f"({', '.join(scenario_names())}) nor a file")
+    try:
+        return tomllib.loads(text), origin
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{origin}: invalid TOML: {exc}") from None
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = {**out[key], **value}
+        else:
+            out[key] = value
+    return out
+
+
+def resolve(name_or_path: str | Path, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The raw scenario table of a file or built-in, with its ``base`` chain merged in."""
+    raw, origin = _read(name_or_path)
+    base = raw.pop("base", None)
+    if base is None:
+        return raw
+    if not isinstance(base, str):
+        raise ScenarioError(f"{origin}: base: expected the name of a scenario")
+    if base in _seen:
+        raise ScenarioError(f"{origin}: base: circular reference through {base!r}")
+    return _merge(resolve(base, (*_seen, str(name_or_path))), raw)
+
+
+def _fields(cls: type) -> dict[str, dataclasses.Field[Any]]:
+    return {f.name: f for f in dataclasses.fields(cls) if f.name not in _HIDDEN and f.init}
+
+
+def from_dict(raw: dict[str, Any]) -> Scenario:
+    """Build and validate a :class:`Scenario` from a (merged) scenario table.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the first offending field.
+    """
+    unknown = set(raw) - _TOP_KEYS - set(_TABLES)
+    if unknown:
+        raise ScenarioError(f"{sorted(unknown)[0]}: unknown key; expected one of "
+                            f"{', '.join(sorted((_TOP_KEYS - {'base'}) | set(_TABLES)))}")
+    for key in ("name", "description"):
+        if key in raw and not isinstance(raw[key], str):
+            raise ScenarioError(f"{key}: expected a string")
+    parts: dict[str, Any] = {}
+    try:
+        for table, cls in _TABLES.items():
+            values = raw.get(table, {})
+            if not isinstance(values, dict):
+                raise ScenarioError(f"{table}: expected a table")
+            allowed = _fields(cls)
+            for key in values:
+                if key not in allowed:
+                    raise ScenarioError(f"{table}.{key}: unknown key; expected one of "
+                                        f"{', '.join(allowed)}")
+            missing = [k for k, f in allowed.items()
+                       if k not in values and f.default is dataclasses.MISSING
+                       and f.default_factory is dataclasses.MISSING]
+            if missing:
+                raise ScenarioError(f"{table}.{missing[0]}: missing")
+            try:
+                parts[table] = cls(**values)
+            except TypeError as exc:
+                raise ScenarioError(f"{table}: {exc}") from None
+        return Scenario(name=raw.get("name", "unnamed"), description=raw.get("description", ""),
+                        **parts)
+    except ScenarioError:
+        raise
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a built-in scenario by name, or a scenario file by path, and validate it."""
+    return from_dict(resolve(name_or_path))
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if hasattr(value, "tolist"):
+        value = value.tolist()
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(float(value)) if isinstance(value, float) else repr(value)
+
+
+def to_toml(sc: Scenario) -> str:
+    """A complete scenario file reproducing ``sc`` (every field written out)."""
+    lines = [f"name = {_toml_value(sc.name)}", f"description = {_toml_value(sc.description)}"]
+    for table, cls in _TABLES.items():
+        lines += ["", f"[{table}]"]
+        obj = getattr(sc, table)
+        for key in _fields(cls):
+            lines.append(f"{key} = {_toml_value(getattr(obj, key))}")
+    return "\n".join(lines) + "\n"

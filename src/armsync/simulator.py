@@ -1,0 +1,286 @@
+"""Closed-loop simulation of leader, virtual manipulator and follower.
+
+Two modes share one evaluation of the three laws (:func:`evaluate_loop`):
+
+``continuous``
+    The whole loop is one ODE in ``y = (q_m, dq_m, q_v, z, q, dq)``, integrated by an
+    adaptive ``solve_ivp`` method at tight tolerance and restarted at every time the
+    desired acceleration jumps. Outputs are sampled at ``sample_rate_hz``.
+``sampled``
+    Both controllers are evaluated at the sample instants; torques are held (ZOH); the
+    virtual manipulator's state is advanced by forward Euler of (10)-(11), as a
+    discrete-time implementation would; the arms are integrated by RK4 with
+    ``plant_substeps`` steps per sample.
+
+A run that reaches a singular configuration or diverges stops, keeps its data up to
+there and says which arm, when and why.
+
+References
+----------
+.. [1] E. Kyrkjebø and K. Y. Pettersen, "Operational space synchronization of two
+   robot manipulators through a virtual velocity estimate", Proc. 46th IEEE CDC, 2007.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from armsync.config import Scenario
+from armsync.control.follower import FollowerOutput, follower_torque
+from armsync.control.leader import leader_torque
+from armsync.control.virtual import VirtualOutput, virtual_manipulator
+from armsync.models.base import Array, ArmModel
+from armsync.opspace import joint_acceleration
+from armsync.result import ArmName, Failure, Result, Status, empty_signals
+
+
+class LoopEval(NamedTuple):
+    """All three laws evaluated at one instant."""
+
+    x_d: Array
+    dx_d: Array
+    tau_m: Array
+    virtual: VirtualOutput
+    follower: FollowerOutput
+
+
+def split_state(y: Array, n: int) -> tuple[Array, Array, Array, Array, Array, Array]:
+    """Split ``y`` into ``(q_m, dq_m, q_v, z, q, dq)``."""
+    return y[0:n], y[n:2 * n], y[2 * n:3 * n], y[3 * n:4 * n], y[4 * n:5 * n], y[5 * n:6 * n]
+
+
+def initial_state(sc: Scenario) -> Array:
+    """``y(0)``: inverse kinematics of the initial positions (elbow branch of each arm)."""
+    ini = sc.initial
+    n = sc.leader.n
+    q_m0 = sc.leader.inverse_kinematics(np.asarray(ini.x_m))
+    q_v0 = sc.leader.inverse_kinematics(np.asarray(ini.x_v))
+    q0 = sc.follower.inverse_kinematics(np.asarray(ini.x))
+    zeros = np.zeros(n)
+    return np.concatenate([q_m0, zeros, q_v0, np.asarray(ini.z), q0, zeros])
+
+
+def evaluate_loop(sc: Scenario, t: float, y: Array, phase: int | None = None) -> LoopEval:
+    """Evaluate the leader tracker, the virtual manipulator and the follower law at ``t``.
+
+    The virtual manipulator is given only ``x_m = d_m(q_m)``; the follower gets its own
+    ``(q, dq)`` and the virtual manipulator's outputs.
+    """
+    q_m, dq_m, q_v, z, q, dq = split_state(y, sc.leader.n)
+    x_d, dx_d, ddx_d = sc.path(t, phase)
+    tau_m = leader_torque(sc.leader, sc.leader_control, q_m, dq_m, x_d, dx_d, ddx_d)
+    x_m = sc.leader.fk(q_m)  # only the measured joint positions reach the follower side
+    vm = virtual_manipulator(sc.leader, sc.virtual, q_v, z, x_m)
+    fo = follower_torque(sc.follower, sc.follower_control, sc.virtual, q, dq,
+                         vm.x_v, vm.dx_v, vm.e_v, z)
+    return LoopEval(x_d, dx_d, tau_m, vm, fo)
+
+
+def closed_loop_rhs(sc: Scenario, t: float, y: Array, phase: int | None = None) -> Array:
+    """Right-hand side ``dy/dt`` of the continuous closed loop."""
+    q_m, dq_m, _, _, q, dq = split_state(y, sc.leader.n)
+    ev = evaluate_loop(sc, t, y, phase)
+    ddq_m = joint_acceleration(sc.leader, q_m, dq_m, ev.tau_m)
+    ddq = joint_acceleration(sc.follower, q, dq, ev.follower.tau)
+    return np.concatenate([dq_m, ddq_m, ev.virtual.dq_v, ev.virtual.dz, dq, ddq])
+
+
+def _record(sc: Scenario, signals: dict[str, Array], k: int, y: Array, ev: LoopEval) -> None:
+    n = sc.leader.n
+    q_m, dq_m, q_v, z, q, dq = split_state(y, n)
+    vm, fo = ev.virtual, ev.follower
+    row = {
+        "x_d": ev.x_d, "dx_d": ev.dx_d, "x_m": sc.leader.fk(q_m),
+        "dx_m": sc.leader.jacobian(q_m) @ dq_m, "x_v": vm.x_v, "dx_v": vm.dx_v,
+        "x": fo.x, "dx": fo.dx, "e_v": vm.e_v, "z": z, "e": fo.e, "s": fo.s,
+        "q_m": q_m, "dq_m": dq_m, "q_v": q_v, "q": q, "dq": dq,
+        "tau_m": ev.tau_m, "tau": fo.tau,
+    }
+    for name, value in row.items():
+        signals[name][k] = value
+
+
+def _arms(sc: Scenario) -> tuple[tuple[ArmName, ArmModel, int], ...]:
+    """Each arm with the model whose singularities matter and the offset of its q in y."""
+    n = sc.leader.n
+    return (("leader", sc.leader, 0), ("virtual", sc.leader, 2 * n),
+            ("follower", sc.follower, 4 * n))
+
+
+def _check_state(sc: Scenario, t: float, y: Array) -> Failure | None:
+    """The first failure at state ``y``, if any (sampled mode and final checks)."""
+    n = sc.leader.n
+    for arm, model, off in _arms(sc):
+        block = y[off:off + 2 * n]  # (q, dq) of an arm, (q_v, z) of the virtual one
+        if not np.all(np.isfinite(block)):
+            return Failure(arm, t, "non-finite state")
+        if np.max(np.abs(block)) > sc.simulation.divergence_bound:
+            return Failure(arm, t, f"state beyond the divergence bound "
+                                   f"{sc.simulation.divergence_bound:g}")
+        measure = model.singularity_measure(y[off:off + n])
+        if measure < sc.simulation.singular_threshold:
+            return Failure(arm, t, f"singular configuration: singularity measure "
+                                   f"{measure:.3g} < {sc.simulation.singular_threshold:g}")
+    return None
+
+
+def _status_of(failure: Failure | None) -> Status:
+    if failure is None:
+        return "ok"
+    return "singular" if failure.reason.startswith("singular") else "diverged"
+
+
+def _versions() -> dict[str, str]:
+    import matplotlib
+    import scipy
+
+    from armsync import __version__
+
+    return {"armsync": __version__, "python": platform.python_version(),
+            "numpy": np.__version__, "scipy": scipy.__version__,
+            "matplotlib": matplotlib.__version__}
+
+
+def sample_times(sc: Scenario) -> Array:
+    """The output (and controller) sample instants ``k / rate``, ``k = 0 .. N-1``."""
+    return np.arange(sc.simulation.n_samples) / sc.simulation.sample_rate_hz
+
+
+def _events(sc: Scenario) -> list[Callable[[float, Array], float]]:
+    thr = sc.simulation.singular_threshold
+    bound = sc.simulation.divergence_bound
+    n = sc.leader.n
+    events: list[Callable[[float, Array], float]] = []
+    for _, model, off in _arms(sc):
+        def singular(t: float, y: Array, model: ArmModel = model, off: int = off) -> float:
+            return model.singularity_measure(y[off:off + n]) - thr
+        singular.terminal = True  # type: ignore[attr-defined]
+        events.append(singular)
+
+    def divergence(t: float, y: Array) -> float:
+        return bound - float(np.max(np.abs(y)))
+    divergence.terminal = True  # type: ignore[attr-defined]
+    events.append(divergence)
+    return events
+
+
+def _continuous(sc: Scenario, signals: dict[str, Array]) -> tuple[int, Failure | None]:
+    """Integrate the continuous loop; returns the number of samples filled and the failure."""
+    st = sc.simulation
+    grid = sample_times(sc)
+    cuts = [b for b in sc.path.breakpoints if 0.0 < b < st.t_end]
+    edges = [0.0, *cuts, st.t_end]
+    y = initial_state(sc)
+    events = _events(sc)
+    filled = 0
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        phase = sc.path.phase_at(0.5 * (a + b))
+        lo = filled
+        hi = int(np.searchsorted(grid, b, side="right"))
+        t_eval = np.union1d(grid[lo:hi], [b])
+        sol = solve_ivp(lambda t, yy, ph=phase: closed_loop_rhs(sc, t, yy, ph), (a, b), y,
+                        method=st.method, t_eval=t_eval, rtol=st.rtol, atol=st.atol,
+                        events=events)
+        # sol.t holds the grid points reached (up to an event) and possibly b off-grid
+        n_new = min(int(np.searchsorted(sol.t, grid[hi - 1], side="right")) if hi > lo else 0,
+                    hi - lo)
+        for j in range(n_new):
+            k = lo + j
+            yk = sol.y[:, j]
+            _record(sc, signals, k, yk, evaluate_loop(sc, float(grid[k]), yk))
+        filled = lo + n_new
+        if sol.status == 1:  # a terminal event fired
+            t_ev = next(float(te[0]) for te in sol.t_events if te.size)
+            y_ev = next(ye[0] for ye in sol.y_events if ye.size)
+            failure = _event_failure(sc, t_ev, y_ev, sol)
+            return filled, failure
+        if sol.status < 0:
+            return filled, Failure(_worst_arm(sc, sol.y[:, -1]), float(sol.t[-1]) if sol.t.size
+                                   else a, f"integrator failed: {sol.message}")
+        y = sol.y[:, -1]
+    return filled, None
+
+
+def _event_failure(sc: Scenario, t: float, y: Array, sol: object) -> Failure:
+    """Failure record for the event that stopped the integration."""
+    t_events = sol.t_events  # type: ignore[attr-defined]
+    names = [arm for arm, _, _ in _arms(sc)]
+    for i, te in enumerate(t_events[:3]):
+        if te.size:
+            model = _arms(sc)[i][1]
+            off = _arms(sc)[i][2]
+            m = model.singularity_measure(y[off:off + sc.leader.n])
+            return Failure(names[i], t, f"singular configuration: singularity measure "
+                                        f"fell to {m:.3g} (threshold "
+                                        f"{sc.simulation.singular_threshold:g})")
+    return Failure(_worst_arm(sc, y), t, f"state reached the divergence bound "
+                                         f"{sc.simulation.divergence_bound:g}")
+
+
+def _worst_arm(sc: Scenario, y: Array) -> ArmName:
+    """The arm whose state block is largest (or non-finite)."""
+    n = sc.leader.n
+    sizes = []
+    for arm, _, off in _arms(sc):
+        block = y[off:off + 2 * n]
+        sizes.append((np.inf if not np.all(np.isfinite(block)) else float(np.max(np.abs(block))),
+                      arm))
+    return max(sizes)[1]
+
+
+def _plant_rhs(sc: Scenario, w: Array, tau_m: Array, tau: Array) -> Array:
+    """Arms only, ``w = (q_m, dq_m, q, dq)``, with held torques."""
+    n = sc.leader.n
+    q_m, dq_m, q, dq = w[0:n], w[n:2 * n], w[2 * n:3 * n], w[3 * n:4 * n]
+    return np.concatenate([dq_m, joint_acceleration(sc.leader, q_m, dq_m, tau_m),
+                           dq, joint_acceleration(sc.follower, q, dq, tau)])
+
+
+def _sampled(sc: Scenario, signals: dict[str, Array]) -> tuple[int, Failure | None]:
+    """Sampled-data loop; returns the number of samples filled and the failure."""
+    st = sc.simulation
+    n = sc.leader.n
+    dt = st.dt
+    h = dt / st.plant_substeps
+    grid = sample_times(sc)
+    y = initial_state(sc)
+    for k, t in enumerate(grid):
+        failure = _check_state(sc, float(t), y)
+        if failure is not None:
+            return k, failure
+        ev = evaluate_loop(sc, float(t), y)
+        _record(sc, signals, k, y, ev)
+        if k == grid.size - 1:
+            break
+        w = np.concatenate([y[0:2 * n], y[4 * n:6 * n]])
+        for _ in range(st.plant_substeps):  # RK4 with the torques held (ZOH)
+            k1 = _plant_rhs(sc, w, ev.tau_m, ev.follower.tau)
+            k2 = _plant_rhs(sc, w + 0.5 * h * k1, ev.tau_m, ev.follower.tau)
+            k3 = _plant_rhs(sc, w + 0.5 * h * k2, ev.tau_m, ev.follower.tau)
+            k4 = _plant_rhs(sc, w + h * k3, ev.tau_m, ev.follower.tau)
+            w = w + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        y_v = y[2 * n:4 * n] + dt * np.concatenate([ev.virtual.dq_v, ev.virtual.dz])  # (10)-(11)
+        y = np.concatenate([w[0:2 * n], y_v, w[2 * n:4 * n]])
+    return grid.size, None
+
+
+def simulate(sc: Scenario) -> Result:
+    """Run ``sc`` in its configured mode and return the sampled result."""
+    n_samples = sc.simulation.n_samples
+    signals = empty_signals(n_samples, sc.leader.n)
+    start = time.perf_counter()
+    with np.errstate(all="ignore"):
+        if sc.simulation.mode == "continuous":
+            filled, failure = _continuous(sc, signals)
+        else:
+            filled, failure = _sampled(sc, signals)
+    wall = time.perf_counter() - start
+    result = Result(sc, sample_times(sc), signals, _status_of(failure), failure, wall,
+                    _versions())
+    return result.truncated(filled) if filled < n_samples else result
