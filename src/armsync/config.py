@@ -192,8 +192,8 @@ class SimSettings:
     sample_rate_hz: float = 1000.0
     method: str = "Radau"
     rtol: float = 1e-10
-    atol: float = 1e-10
-    plant_substeps: int = 4
+    atol: float = 1e-12
+    plant_substeps: int = 2
     singular_threshold: float = 1e-3
     divergence_bound: float = 1e6
 

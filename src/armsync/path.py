@@ -15,7 +15,7 @@ References
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -46,6 +46,7 @@ class TrapezoidalPath:
     t_f: float
     t_c: float
     v_max: float
+    _unit: Array = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "x_start", tuple(float(v) for v in self.x_start))
@@ -61,6 +62,9 @@ class TrapezoidalPath:
                 raise ValueError(f"path.{name}: must be a finite number > 0, got {value!r}")
         if self.length == 0.0:
             raise ValueError("path.x_end: must differ from path.x_start")
+        unit = (np.asarray(self.x_end) - np.asarray(self.x_start)) / self.length
+        unit.setflags(write=False)
+        object.__setattr__(self, "_unit", unit)
         if self.t_c > self.t_f / 2.0:
             raise ValueError(
                 f"path.t_c: {self.t_c} s exceeds t_f/2 = {self.t_f / 2.0} s; the profile "
@@ -75,7 +79,7 @@ class TrapezoidalPath:
     @property
     def length(self) -> float:
         """Path length [m]."""
-        return float(np.linalg.norm(np.subtract(self.x_end, self.x_start)))
+        return math.dist(self.x_start, self.x_end)
 
     @property
     def cruise_speed(self) -> float:
@@ -130,6 +134,5 @@ class TrapezoidalPath:
     def __call__(self, t: float, phase: int | None = None) -> tuple[Array, Array, Array]:
         """Desired position, velocity and acceleration ``(x_d, dx_d, ddx_d)`` at ``t``."""
         s, ds, dds = self.arc(t, phase)
-        x0 = np.asarray(self.x_start)
-        u = (np.asarray(self.x_end) - x0) / self.length
-        return x0 + s * u, ds * u, dds * u
+        u = self._unit
+        return np.asarray(self.x_start) + s * u, ds * u, dds * u

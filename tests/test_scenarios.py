@@ -1,0 +1,98 @@
+"""Scenario files, validation, and invariants over every built-in scenario."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import armsync
+from armsync.scenario import ScenarioError, from_dict, load_scenario, resolve, to_toml
+from tests.conftest import with_sim
+
+#: Short horizon for invariants over all scenarios (covers the fast leader transient).
+SHORT_T_END = 1.0
+
+
+def test_builtins_are_listed_and_load() -> None:
+    names = armsync.scenario_names()
+    assert {"paper", "paper-torque-drive", "paper-approx-model"} <= set(names)
+    for name in names:
+        sc = load_scenario(name)
+        assert sc.name == name
+
+
+def test_paper_scenario_has_the_papers_values() -> None:
+    sc = load_scenario("paper")
+    assert sc.leader.a1 == 1.0 and sc.follower.a1 == 1.2 and sc.follower.l1 == 0.5
+    assert np.array_equal(sc.leader_control.K_p, 200 * np.eye(2))
+    assert np.array_equal(sc.follower_control.K_d, 450 * np.eye(2))
+    assert np.array_equal(sc.follower_control.Lambda, 0.1 * np.eye(2))
+    assert sc.initial.x_v == (0.9, 0.0) and sc.simulation.mode == "continuous"
+    assert load_scenario("paper-torque-drive").follower.drive == "torque"
+    assert load_scenario("paper-approx-model").follower_control.friction_model == "zero"
+
+
+@pytest.mark.parametrize("name", armsync.scenario_names())
+def test_every_scenario_is_deterministic_and_finite(name: str) -> None:
+    for mode in ("continuous", "sampled"):
+        sc = with_sim(load_scenario(name), mode=mode, t_end=SHORT_T_END)
+        a, b = armsync.simulate(sc), armsync.simulate(sc)
+        assert a.status == "ok" and a.t.size == 1001
+        for key in a.signals:
+            assert np.all(np.isfinite(a[key])), key
+            assert np.array_equal(a[key], b[key]), key
+
+
+def test_round_trip_through_toml(tmp_path: Path) -> None:
+    sc = load_scenario("paper-approx-model")
+    path = tmp_path / "s.toml"
+    path.write_text(to_toml(sc))
+    again = load_scenario(path)
+    assert to_toml(again) == to_toml(sc)
+
+
+def test_base_override(tmp_path: Path) -> None:
+    path = tmp_path / "s.toml"
+    path.write_text('base = "paper"\nname = "mine"\n[virtual]\nL1 = [2.0, 3.0]\n')
+    sc = load_scenario(path)
+    assert np.array_equal(sc.virtual.L1, np.diag([2.0, 3.0]))
+    assert np.array_equal(sc.virtual.L2, np.eye(2))
+
+
+@pytest.mark.parametrize(("patch", "field"), [
+    ({"virtual": {"L3": 1.0}}, "virtual.L3"),
+    ({"colour": "red"}, "colour"),
+    ({"follower_control": {"K_p": -1.0}}, "follower_control.K_p"),
+    ({"follower_control": {"K_d": [[1.0, 2.0], [0.0, 1.0]]}}, "follower_control.K_d"),
+    ({"leader_control": {"K_p": [1.0, 2.0, 3.0]}}, "leader_control.K_p"),
+    ({"leader_control": {"K_d": "big"}}, "leader_control.K_d"),
+    ({"initial": {"x_m": [3.0, 0.0]}}, "initial.x_m"),
+    ({"initial": {"x": [0.5]}}, "initial.x"),
+    ({"path": {"x_end": [2.5, 0.0]}}, "path"),
+    ({"path": {"v_max": 0.01}}, "path.v_max"),
+    ({"simulation": {"sample_rate_hz": 0.0}}, "simulation.sample_rate_hz"),
+    ({"simulation": {"mode": "fast"}}, "simulation.mode"),
+    ({"leader": {"a1": "one"}}, "Planar2.a1"),
+])
+def test_invalid_values_are_rejected_naming_the_field(patch: dict[str, object],
+                                                      field: str) -> None:
+    raw = resolve("paper")
+    for key, value in patch.items():
+        raw[key] = {**raw[key], **value} if isinstance(value, dict) and key in raw else value
+    with pytest.raises(ScenarioError) as info:
+        from_dict(raw)
+    assert str(info.value).startswith(field), str(info.value)
+
+
+def test_small_L2_warns_that_Vv_is_indefinite() -> None:
+    raw = resolve("paper")
+    raw["virtual"] = {"L1": 1.0, "L2": 0.2}
+    with pytest.warns(UserWarning, match="V_v"):
+        from_dict(raw)
+
+
+def test_unknown_scenario_name() -> None:
+    with pytest.raises(ScenarioError, match="neither a built-in"):
+        load_scenario("no-such-scenario")
