@@ -63,7 +63,8 @@ def _summary(metrics: dict[str, object], out: Path) -> str:
     if metrics["failure"]:
         lines.append(f"  stopped: {metrics['failure']}")
     lines.append("  error (window 5-25 s)      peak [m]     rms [m]   at 25 s [m]")
-    for name, label in (("sync", "x - x_m"), ("estimate", "x_v - x_m"), ("coordination", "x - x_v")):
+    rows = (("sync", "x - x_m"), ("estimate", "x_v - x_m"), ("coordination", "x - x_v"))
+    for name, label in rows:
         pos = err[name]["position"]
         vals = [pos[k] for k in ("peak", "rms", "at_25")]
         cells = "".join(f"{v:12.3e}" if v is not None else f"{'-':>12}" for v in vals)

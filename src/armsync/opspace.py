@@ -1,13 +1,13 @@
-"""Operational-space (Khatib) dynamics derived from any joint-space model.
+r"""Operational-space (Khatib) dynamics derived from any joint-space model.
 
 With ``dx = J dq`` and ``ddx = J ddq + dJ dq`` the joint-space model (1) of [1]_
 becomes the operational-space model (3)
 
 .. math::
-    M_x \\ddot x + C_x \\dot x + F_x \\dot x + g_x = \\tau_x,\\qquad \\tau_q = J^T \\tau_x,
+    M_x \ddot x + C_x \dot x + F_x \dot x + g_x = \tau_x,\qquad \tau_q = J^T \tau_x,
 
-    M_x = J^{-T} M J^{-1},\\quad C_x = J^{-T}(C - M J^{-1} \\dot J) J^{-1},\\quad
-    F_x = J^{-T} F J^{-1},\\quad g_x = J^{-T} g.
+    M_x = J^{-T} M J^{-1},\quad C_x = J^{-T}(C - M J^{-1} \dot J) J^{-1},\quad
+    F_x = J^{-T} F J^{-1},\quad g_x = J^{-T} g.
 
 This ``C_x`` keeps property P2 (``dM_x/dt - 2 C_x`` skew-symmetric) when ``C`` does.
 Every controller in the package takes its operational-space terms from here.
@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from armsync.models.base import Array, ArmModel
+from armsync.models.base import ArmModel, Array
 
 
 class OpSpaceTerms(NamedTuple):

@@ -35,7 +35,7 @@ from armsync.config import Scenario
 from armsync.control.follower import FollowerOutput, follower_torque
 from armsync.control.leader import leader_torque
 from armsync.control.virtual import VirtualOutput, virtual_manipulator
-from armsync.models.base import Array, ArmModel
+from armsync.models.base import ArmModel, Array
 from armsync.opspace import joint_acceleration
 from armsync.result import ArmName, Failure, Result, Status, empty_signals
 

@@ -1,4 +1,4 @@
-"""A derived bound on the virtual manipulator's error, and its exact linear prediction.
+r"""A derived bound on the virtual manipulator's error, and its exact linear prediction.
 
 In continuous time the paper's loop has two exactly linear parts, whatever the arms:
 
@@ -16,7 +16,7 @@ Since ``dx_m(0) = 0`` (all at rest), the part of ``e_v`` forced by the path is
 for every ``t``,
 
 .. math::
-    \\|e_v(t)\\| \\le \\|C e^{A t} \\xi_0\\| + \\|h\\|_1 \\sup_\\tau \\|\\ddot x_d(\\tau)\\|
+    \|e_v(t)\| \le \|C e^{A t} \xi_0\| + \|h\|_1 \sup_\tau \|\ddot x_d(\tau)\|
 
 where the first term is the response to the initial errors (leader tracking transient
 included) with the path at rest. :func:`virtual_error_bound` evaluates it over a window.

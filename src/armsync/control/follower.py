@@ -1,19 +1,19 @@
-"""The follower's sliding-surface synchronization law, Eq. (21)-(28) of [1]_.
+r"""The follower's sliding-surface synchronization law, Eq. (21)-(28) of [1]_.
 
 The follower, with a known model and measured ``(q, dq)``, synchronizes to the
 virtual manipulator through the Slotine-Li reference velocity of Eq. (22):
 
 .. math::
-    e = x - x_v,\\ \\dot e = \\dot x - \\dot x_v \\quad (21),\\qquad
-    \\dot y_v = \\dot x_v - \\Lambda e \\quad (22),
+    e = x - x_v,\ \dot e = \dot x - \dot x_v \quad (21),\qquad
+    \dot y_v = \dot x_v - \Lambda e \quad (22),
 
-    \\ddot y_v' = (L_1^2 - L_2) e_v + L_1 L_2 z - \\Lambda \\dot e \\quad (24),\\qquad
-    s = \\dot x - \\dot y_v \\quad (26),
+    \ddot y_v' = (L_1^2 - L_2) e_v + L_1 L_2 z - \Lambda \dot e \quad (24),\qquad
+    s = \dot x - \dot y_v \quad (26),
 
-    \\tau = M(x)\\ddot y_v' + C(x, \\dot x)\\dot y_v + F(x)\\dot y_v + g(x)
-            - K_d s - K_p e \\quad (28).
+    \tau = M(x)\ddot y_v' + C(x, \dot x)\dot y_v + F(x)\dot y_v + g(x)
+            - K_d s - K_p e \quad (28).
 
-The part ``L_1 J_m(q_m) \\dot q_m`` of the reference acceleration (25) is unknown to
+The part ``L_1 J_m(q_m) \dot q_m`` of the reference acceleration (25) is unknown to
 the follower and is left out, exactly as in the paper.
 
 References
@@ -29,7 +29,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from armsync.config import FollowerGains, VirtualGains
-from armsync.models.base import Array, ArmModel
+from armsync.models.base import ArmModel, Array
 from armsync.opspace import joint_torque, opspace_terms
 
 

@@ -1,11 +1,11 @@
-"""Leader tracker: operational-space inverse dynamics with the leader's exact model.
+r"""Leader tracker: operational-space inverse dynamics with the leader's exact model.
 
 The leader knows itself (model and friction); only the follower side is denied the
 leader's model, velocity and input. With the exact model the tracking error obeys
 ``ddx~ + K_d dx~ + K_p x~ = 0`` for ``x~ = x_d - x_m``.
 
-.. math:: \\tau_x = M_x(\\ddot x_d + K_d(\\dot x_d - \\dot x_m) + K_p(x_d - x_m))
-          + C_x \\dot x_m + F_x \\dot x_m + g_x,\\qquad \\tau_m = J_m^T \\tau_x
+.. math:: \tau_x = M_x(\ddot x_d + K_d(\dot x_d - \dot x_m) + K_p(x_d - x_m))
+          + C_x \dot x_m + F_x \dot x_m + g_x,\qquad \tau_m = J_m^T \tau_x
 
 References
 ----------
@@ -19,7 +19,7 @@ References
 from __future__ import annotations
 
 from armsync.config import LeaderGains
-from armsync.models.base import Array, ArmModel
+from armsync.models.base import ArmModel, Array
 from armsync.opspace import joint_torque, opspace_terms
 
 

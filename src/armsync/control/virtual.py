@@ -1,15 +1,15 @@
-"""The virtual manipulator: a kinematic copy of the leader that estimates its velocity.
+r"""The virtual manipulator: a kinematic copy of the leader that estimates its velocity.
 
 Implements Eq. (8), (10), (11) and (19) of [1]_. The virtual manipulator sees only
 ``x_m = d_m(q_m)`` computed from the measured leader joint positions and the leader's
 kinematics; its state ``(q_v, z)`` lives in the simulator's state vector.
 
 .. math::
-    e_v = d_m(q_v) - d_m(q_m) \\quad (8), \\qquad
-    \\dot q_v = -J_m^{-1}(q_v)(L_1 e_v + L_2 z) \\quad (10), \\qquad
-    \\dot z = e_v \\quad (11),
+    e_v = d_m(q_v) - d_m(q_m) \quad (8), \qquad
+    \dot q_v = -J_m^{-1}(q_v)(L_1 e_v + L_2 z) \quad (10), \qquad
+    \dot z = e_v \quad (11),
 
-    \\dot x_v = J_m(q_v)\\dot q_v = -L_1 e_v - L_2 z \\quad (19).
+    \dot x_v = J_m(q_v)\dot q_v = -L_1 e_v - L_2 z \quad (19).
 
 References
 ----------
@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from armsync.config import VirtualGains
-from armsync.models.base import Array, ArmModel
+from armsync.models.base import ArmModel, Array
 
 
 class VirtualOutput(NamedTuple):

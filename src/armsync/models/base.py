@@ -1,11 +1,11 @@
-"""The interface every arm model implements.
+r"""The interface every arm model implements.
 
 A model is constant data plus pure functions of ``(q, dq)``; nothing is cached
 between calls and no call depends on an earlier one.
 
 The joint-space dynamics are
 
-.. math:: M(q)\\ddot q + C(q, \\dot q)\\dot q + F(q)\\dot q + g(q) = \\tau_q
+.. math:: M(q)\ddot q + C(q, \dot q)\dot q + F(q)\dot q + g(q) = \tau_q
 
 which is Eq. (1) of [1]_ with the viscous friction of Assumption 1.
 
@@ -18,12 +18,12 @@ References
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
-Array = NDArray[np.float64]
+Array = NDArray[np.floating[Any]]
 
 
 @runtime_checkable
