@@ -11,7 +11,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from armsync.config import Scenario
+from armsync.config import FOLLOWER_LAWS, Scenario
 from armsync.scenario import ScenarioError, builtin_text, load_scenario, scenario_names
 
 EXIT_USAGE = 2
@@ -39,6 +39,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--mode", choices=("continuous", "sampled"),
                      help="override simulation.mode")
     run.add_argument("--rate", type=float, help="override simulation.sample_rate_hz [Hz]")
+    run.add_argument("--follower", choices=FOLLOWER_LAWS,
+                     help="override follower_control.law: the paper's (28), or (28) plus the "
+                     "feed-forward M L1 dx_v (virtual-ff) or M L1 dx_m (oracle-ff, diagnosis)")
     run.add_argument("--quiet", action="store_true", help="print nothing on success")
     sc = sub.add_parser("scenarios", help="list the built-in scenarios or print one",
                         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -46,7 +49,11 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _with_overrides(sc: Scenario, mode: str | None, rate: float | None) -> Scenario:
+def _with_overrides(sc: Scenario, mode: str | None, rate: float | None,
+                    law: str | None = None) -> Scenario:
+    if law is not None:
+        sc = dataclasses.replace(sc, follower_control=dataclasses.replace(
+            sc.follower_control, law=law))  # type: ignore[arg-type]
     sim = sc.simulation
     if mode is not None:
         sim = dataclasses.replace(sim, mode=mode)  # type: ignore[arg-type]
@@ -77,7 +84,7 @@ def _summary(metrics: dict[str, object], out: Path) -> str:
 def _run(args: argparse.Namespace) -> int:
     from armsync.simulator import simulate
 
-    sc = _with_overrides(load_scenario(args.scenario), args.mode, args.rate)
+    sc = _with_overrides(load_scenario(args.scenario), args.mode, args.rate, args.follower)
     result = simulate(sc)
     result.save(args.out)
     if not args.quiet or result.status != "ok":

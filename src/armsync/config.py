@@ -31,6 +31,9 @@ SYMMETRY_RTOL = 1e-12
 
 Mode = Literal["continuous", "sampled"]
 FrictionModel = Literal["model", "zero"]
+FollowerLaw = Literal["paper", "virtual-ff", "oracle-ff"]
+#: The follower laws: the paper's (28), and two named feed-forward options (issue 3).
+FOLLOWER_LAWS: tuple[FollowerLaw, ...] = ("paper", "virtual-ff", "oracle-ff")
 
 
 def gain_matrix(value: object, n: int, name: str) -> Array:
@@ -127,18 +130,27 @@ class FollowerGains:
 
     ``friction_model="model"`` uses the follower's friction ``F(x)`` in Eq. (28);
     ``"zero"`` assumes ``F(x) = 0`` there (the paper's approximate-model experiment).
+
+    ``law`` selects the follower law: ``"paper"`` is Eq. (28) exactly; ``"virtual-ff"``
+    adds ``M(x) L1 dx_v``, the virtual manipulator's own estimate of the unknown
+    ``L1 J_m(q_m) dq_m`` of Eq. (25); ``"oracle-ff"`` adds the true ``M(x) L1 dx_m``
+    (diagnosis only: it uses the leader velocity the scheme is not given).
     """
 
     K_p: Array
     K_d: Array
     Lambda: Array
     friction_model: FrictionModel = "model"
+    law: FollowerLaw = "paper"
     n: int = 2
 
     def __post_init__(self) -> None:
         for name in ("K_p", "K_d", "Lambda"):
             object.__setattr__(self, name, gain_matrix(getattr(self, name), self.n,
                                                        f"follower_control.{name}"))
+        if self.law not in FOLLOWER_LAWS:
+            raise ValueError(f"follower_control.law: expected one of {', '.join(FOLLOWER_LAWS)}, "
+                             f"got {self.law!r}")
         if self.friction_model not in ("model", "zero"):
             raise ValueError("follower_control.friction_model: expected 'model' or 'zero', "
                              f"got {self.friction_model!r}")

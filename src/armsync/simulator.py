@@ -77,8 +77,11 @@ def evaluate_loop(sc: Scenario, t: float, y: Array, phase: int | None = None) ->
     tau_m = leader_torque(sc.leader, sc.leader_control, q_m, dq_m, x_d, dx_d, ddx_d)
     x_m = sc.leader.fk(q_m)  # only the measured joint positions reach the follower side
     vm = virtual_manipulator(sc.leader, sc.virtual, q_v, z, x_m)
+    law = sc.follower_control.law
+    v_ff = (None if law == "paper" else vm.dx_v if law == "virtual-ff"
+            else sc.leader.jacobian(q_m) @ dq_m)  # oracle-ff: the true leader velocity
     fo = follower_torque(sc.follower, sc.follower_control, sc.virtual, q, dq,
-                         vm.x_v, vm.dx_v, vm.e_v, z)
+                         vm.x_v, vm.dx_v, vm.e_v, z, v_ff)
     return LoopEval(x_d, dx_d, tau_m, vm, fo)
 
 

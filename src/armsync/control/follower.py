@@ -14,7 +14,12 @@ virtual manipulator through the Slotine-Li reference velocity of Eq. (22):
             - K_d s - K_p e \quad (28).
 
 The part ``L_1 J_m(q_m) \dot q_m`` of the reference acceleration (25) is unknown to
-the follower and is left out, exactly as in the paper.
+the follower and is left out, exactly as in the paper (``law="paper"``). Two named
+options add ``M(x) L_1 v`` to (28) for a feed-forward velocity ``v``:
+``"virtual-ff"`` with ``v = \dot x_v`` from (19) (available to the follower), and
+``"oracle-ff"`` with the true ``v = \dot x_m`` (for diagnosis only). With ``v`` the
+follower's closed loop becomes
+``M \dot s + (C + F + K_d) s + K_p e = -M L_1 (\dot x_m - v)``.
 
 References
 ----------
@@ -47,8 +52,13 @@ class FollowerOutput(NamedTuple):
 def follower_torque(
     model: ArmModel, gains: FollowerGains, virtual_gains: VirtualGains,
     q: Array, dq: Array, x_v: Array, dx_v: Array, e_v: Array, z: Array,
+    v_ff: Array | None = None,
 ) -> FollowerOutput:
-    """Joint torques of the follower law (28) of [1]_ from the virtual manipulator's outputs."""
+    """Joint torques of the follower law (28) of [1]_ from the virtual manipulator's outputs.
+
+    ``v_ff`` is the feed-forward velocity of the ``"virtual-ff"``/``"oracle-ff"`` laws
+    (``dx_v`` or the true ``dx_m``); it must be ``None`` for the paper's law.
+    """
     op = opspace_terms(model, q, dq)
     L1, L2, Lam = virtual_gains.L1, virtual_gains.L2, gains.Lambda
     e = op.x - x_v  # (21)
@@ -60,4 +70,7 @@ def follower_torque(
              - gains.K_d @ s - gains.K_p @ e)  # (28)
     if gains.friction_model == "model":
         tau_x = tau_x + op.F_x @ dy_v  # (28), the F(x) dy_v term
+    if v_ff is not None:
+        # named option, not the paper's law: M L1 v in place of the unknown part of (25)
+        tau_x = tau_x + op.M_x @ (L1 @ v_ff)
     return FollowerOutput(joint_torque(op.J, tau_x), op.x, op.dx, e, de, s)
