@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
+import os
 import sys
 from pathlib import Path
 
@@ -21,6 +23,9 @@ EXAMPLES = """examples:
   armsync run paper --out out/paper                 # the paper's Sect. 6 experiment
   armsync run paper --mode sampled --out out/paper-1khz
   armsync run my_scenario.toml --out out/mine
+  armsync run paper-torque-drive --follower virtual-ff --out out/ff
+  armsync theory paper --out out/theory             # gain design, Lyapunov checks
+  armsync sweep-gains paper --out out/sweep         # L1 = L2 = k I, k = 0.5 ... 20
   armsync scenarios                                 # list the built-in scenarios
   armsync scenarios --show paper > my_scenario.toml # a complete file to start from
 """
@@ -43,6 +48,30 @@ def _parser() -> argparse.ArgumentParser:
                      help="override follower_control.law: the paper's (28), or (28) plus the "
                      "feed-forward M L1 dx_v (virtual-ff) or M L1 dx_m (oracle-ff, diagnosis)")
     run.add_argument("--quiet", action="store_true", help="print nothing on success")
+    th = sub.add_parser("theory", help="gain design from Theorems 1-2, Lyapunov functions "
+                        "along a run", epilog=EXAMPLES,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    th.add_argument("scenario", help="built-in scenario name or path to a TOML scenario file")
+    th.add_argument("--out", required=True, type=Path, help="output directory")
+    th.add_argument("--delta-v", type=float, default=0.01, help="ball radius for (16)-(17) [m]")
+    th.add_argument("--delta-e", type=float, default=0.01, help="ball radius for (31)")
+    th.add_argument("--ell", type=float, default=1.0, help="gain eigenvalue spread, >= 1")
+    th.add_argument("--V-M", dest="V_M", type=float,
+                    help="leader joint-speed bound (7) [rad/s]; default: the run's sup ||dq_m||")
+    th.add_argument("--follower", choices=FOLLOWER_LAWS, help="override follower_control.law")
+    th.add_argument("--quiet", action="store_true", help="print nothing on success")
+    sw = sub.add_parser("sweep-gains", help="scale L1 = L2 = k I and report the empirical "
+                        "bounds", epilog=EXAMPLES,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    sw.add_argument("scenario", help="built-in scenario name or path to a TOML scenario file")
+    sw.add_argument("--out", required=True, type=Path, help="output directory")
+    sw.add_argument("--k", type=float, nargs="+", help="gain scales (default 0.5 1 2 5 10 20)")
+    sw.add_argument("--rules", nargs="+", choices=("fixed", "design"),
+                    default=["fixed", "design"], help="K_p, K_d rules to sweep")
+    sw.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="parallel processes (default: all cores)")
+    sw.add_argument("--follower", choices=FOLLOWER_LAWS, help="override follower_control.law")
+    sw.add_argument("--quiet", action="store_true", help="print nothing on success")
     sc = sub.add_parser("scenarios", help="list the built-in scenarios or print one",
                         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     sc.add_argument("--show", metavar="NAME", help="print the complete scenario file of NAME")
@@ -92,12 +121,76 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if result.status == "ok" else EXIT_STOPPED
 
 
+def _theory(args: argparse.Namespace) -> int:
+    from armsync.analysis.stability import stability_report
+    from armsync.atomic import write_text_atomic
+    from armsync.plots import lyapunov_figure, save_figure
+    from armsync.simulator import simulate
+
+    sc = _with_overrides(load_scenario(args.scenario), None, None, args.follower)
+    result = simulate(sc)
+    report, series = stability_report(result, delta_v=args.delta_v, delta_e=args.delta_e,
+                                      ell=args.ell, V_M=args.V_M)
+    result.save(args.out)
+    write_text_atomic(args.out / "stability.json", json.dumps(report, indent=2) + "\n")
+    save_figure(lyapunov_figure(series, f"{sc.name}: Lyapunov functions"),
+                args.out / "lyapunov.png")
+    if not args.quiet:
+        lyap, emp = report["lyapunov"], report["empirical_bounds"]
+        print(f"scenario {sc.name}: J_M = {report['leader_jacobian_bound_J_M']:.4f}, "
+              f"V_M = {report['inputs']['V_M']:.4g} rad/s")
+        for variant, d in report["designed_gains"].items():
+            b = report["scenario_gains_balls"][variant]
+            print(f"  {variant:9s} design: L1_m {d['L1_m']:.4g}  L2_m {d['L2_m']:.4g}  "
+                  f"K_p_m {d['K_p_m']:.4g}  K_d_m {d['K_d_m']:.4g};  scenario gains' balls: "
+                  f"delta_v {b['delta_v']}, delta_e {b['delta_e']}")
+        print(f"  dV/dt analytic vs numerical (max rel): (14) "
+              f"{lyap['dVv_eq14_vs_numeric_max_rel']:.2e}, (30) "
+              f"{lyap['dVe_eq30_vs_numeric_max_rel']:.2e}; sup ||(e_v, z)|| "
+              f"{emp['sup_norm_ev_z']:.4g}, sup ||(e, s)|| {emp['sup_norm_e_s']:.4g} "
+              f"over {emp['window_s']} s")
+        print(f"  wrote {args.out}/stability.json, lyapunov.png and the run's files")
+    return 0 if result.status == "ok" else EXIT_STOPPED
+
+
+def _sweep_gains(args: argparse.Namespace) -> int:
+    from armsync.analysis.gain_sweep import COLUMNS, DEFAULT_KS, fitted_slopes, gain_sweep
+    from armsync.atomic import write_text_atomic
+    from armsync.plots import gain_sweep_figure, save_figure
+
+    sc = _with_overrides(load_scenario(args.scenario), None, None, args.follower)
+    rows = gain_sweep(sc, args.k or DEFAULT_KS, args.rules, workers=args.workers)
+    lines = [",".join(COLUMNS)]
+    lines += [",".join("" if r[c] is None else str(r[c]) for c in COLUMNS) for r in rows]
+    write_text_atomic(args.out / "gain_sweep.csv", "\n".join(lines) + "\n")
+    slopes = {col: fitted_slopes(rows, col) for col in
+              ("bound_estimate_m", "bound_sync_m", "bound_estimate_velocity_mps")}
+    write_text_atomic(args.out / "gain_sweep.json",
+                      json.dumps({"scenario": sc.name, "fitted_log_log_slopes": slopes,
+                                  "rows": rows}, indent=2) + "\n")
+    save_figure(gain_sweep_figure(rows, f"{sc.name}: empirical bounds vs gain scale"),
+                args.out / "gain_sweep.png")
+    if not args.quiet:
+        print(f"{'rule':7s}{'k':>6s}{'sup|x_v-x_m|':>14s}{'sup|x-x_m|':>12s}  status")
+        for r in rows:
+            est, syn = r["bound_estimate_m"], r["bound_sync_m"]
+            print(f"{r['kp_kd_rule']:7s}{r['k']:6g}{est if est is None else f'{est:14.4e}'}"
+                  f"{syn if syn is None else f'{syn:12.4e}'}  {r['status']}")
+        print(f"  fitted log-log slopes: {slopes}")
+        print(f"  wrote {args.out}/gain_sweep.csv, gain_sweep.json, gain_sweep.png")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``armsync`` console script."""
     args = _parser().parse_args(argv)
     try:
         if args.command == "run":
             return _run(args)
+        if args.command == "theory":
+            return _theory(args)
+        if args.command == "sweep-gains":
+            return _sweep_gains(args)
         if args.show:
             sys.stdout.write(builtin_text(args.show))
         else:

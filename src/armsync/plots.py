@@ -8,9 +8,15 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
+from collections.abc import Sequence  # noqa: E402
+from typing import Any  # noqa: E402
+
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from armsync.analysis.gain_sweep import fitted_slopes  # noqa: E402
+from armsync.analysis.lyapunov import LyapunovSeries  # noqa: E402
 from armsync.atomic import write_atomic  # noqa: E402
 from armsync.result import Result  # noqa: E402
 
@@ -58,3 +64,54 @@ def save_figure(fig: Figure, path: Path, dpi: int = 120) -> Path:
     fig.savefig(buf, format="png", dpi=dpi)
     plt.close(fig)
     return write_atomic(path, lambda f: f.write(buf.getvalue()))
+
+
+def lyapunov_figure(series: LyapunovSeries, title: str) -> Figure:
+    """V_v, V_e, V (log scale) and their analytic derivatives against numerical ones."""
+    fig, axes = plt.subplots(3, 2, figsize=(10, 8), sharex=True, squeeze=False)
+    rows = (("V_v (13)", series.V_v, series.dV_v, series.dV_v_numeric, "(14)"),
+            ("V_e (29)", series.V_e, series.dV_e, series.dV_e_numeric, "(30)"),
+            ("V (32)", series.V, series.dV, series.dV_numeric, "(35)"))
+    for i, (name, V, dV, dVn, eq) in enumerate(rows):
+        axes[i][0].semilogy(series.t, np.maximum(V, 1e-300), lw=1.0)
+        axes[i][0].set_ylabel(name)
+        axes[i][1].plot(series.t, dV, lw=1.0, label=f"analytic {eq}")
+        axes[i][1].plot(series.t, dVn, lw=0.8, ls="--", label="numerical")
+        axes[i][1].set_ylabel(f"d/dt {name.split()[0]}")
+        axes[i][1].set_yscale("symlog", linthresh=1e-6)
+        axes[i][1].legend(fontsize=8, loc="upper right")
+        for ax in axes[i]:
+            ax.grid(True, alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def gain_sweep_figure(rows: Sequence[dict[str, Any]], title: str) -> Figure:
+    """Empirical bounds against k on log-log axes, with fitted slopes; failures marked x."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), squeeze=False)
+    panels = (("bound_estimate_m", "sup ||x_v - x_m|| [m]"), ("bound_sync_m",
+                                                               "sup ||x - x_m|| [m]"))
+    for ax, (col, label) in zip(axes[0], panels, strict=True):
+        slopes = fitted_slopes(rows, col)
+        for rule, marker in (("fixed", "o"), ("design", "s")):
+            pts = [r for r in rows if r["kp_kd_rule"] == rule and r[col]]
+            if not pts:
+                continue
+            ok = [r for r in pts if r["status"] == "ok"]
+            bad = [r for r in pts if r["status"] != "ok"]
+            slope = slopes.get(rule)
+            lab = f"K_p, K_d {rule}" + (f" (slope {slope:.2f})" if slope is not None else "")
+            ax.loglog([r["k"] for r in ok], [r[col] for r in ok], marker=marker, label=lab)
+            if bad:
+                ax.loglog([r["k"] for r in bad], [r[col] for r in bad], "x", ms=10, color="red",
+                          label=f"{rule}: stopped early")
+        ax.set_xlabel("k  (L1 = L2 = k I)")
+        ax.set_ylabel(label + " over [10, 25] s")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
