@@ -65,6 +65,8 @@ def stability_report(result: Result, *, delta_v: float, delta_e: float, ell: flo
         outside_e = series.norm_e_s >= r_e if r_e is not None else np.zeros(t.size, bool)
         balls[variant] = {
             "delta_v": r_v, "delta_e": r_e,
+            "samples_outside_delta_v": int(np.sum(outside_v)),
+            "samples_outside_delta_e": int(np.sum(outside_e)),
             "fraction_dVv_positive_outside_delta_v":
                 _fraction(series.dV_v > 0, outside_v) if r_v is not None else None,
             "fraction_dVe_positive_outside_delta_e":
