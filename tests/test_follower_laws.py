@@ -81,8 +81,8 @@ def test_theory_and_sweep_gains_commands(tmp_path: Path) -> None:
                  "fixed", "--workers", "1", "--quiet"]) == 0
     lines = (sw / "gain_sweep.csv").read_text().splitlines()
     header = lines[0].split(",")
-    assert header[:7] == ["k", "kp_kd_rule", "bound_estimate_m", "bound_sync_m",
-                          "bound_coordination_m", "bound_estimate_velocity_mps", "status"]
+    assert header[:6] == ["k", "kp_kd_rule", "bound_estimate_m", "bound_sync_m",
+                          "bound_estimate_velocity_mps", "status"]
     rows = [dict(zip(header, ln.split(","), strict=True)) for ln in lines[1:]]
     assert [r["k"] for r in rows] == ["2.0", "4.0"] and all(r["status"] == "ok" for r in rows)
     assert float(rows[1]["bound_estimate_m"]) < float(rows[0]["bound_estimate_m"])

@@ -28,8 +28,9 @@ RULES: tuple[Rule, ...] = ("fixed", "design")
 DEFAULT_KS = (0.5, 1.0, 2.0, 5.0, 10.0, 20.0)
 #: Window of the empirical ultimate bounds [s].
 BOUND_WINDOW = (10.0, 25.0)
-COLUMNS = ("k", "kp_kd_rule", "bound_estimate_m", "bound_sync_m", "bound_coordination_m",
-           "bound_estimate_velocity_mps", "status", "failure_t_s", "K_p", "K_d", "wall_time_s")
+#: Columns of ``gain_sweep.csv``: the specified ones first, then extras.
+COLUMNS = ("k", "kp_kd_rule", "bound_estimate_m", "bound_sync_m", "bound_estimate_velocity_mps",
+           "status", "bound_coordination_m", "failure_t_s", "K_p", "K_d", "wall_time_s")
 
 
 def _emin(A: np.ndarray) -> float:
