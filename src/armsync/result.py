@@ -4,15 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 
 from armsync.config import Scenario
 from armsync.models.base import Array
-
-if TYPE_CHECKING:  # pragma: no cover
-    pass
 
 Status = Literal["ok", "singular", "diverged"]
 ArmName = Literal["leader", "virtual", "follower"]
