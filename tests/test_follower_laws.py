@@ -87,3 +87,12 @@ def test_theory_and_sweep_gains_commands(tmp_path: Path) -> None:
     assert [r["k"] for r in rows] == ["2.0", "4.0"] and all(r["status"] == "ok" for r in rows)
     assert float(rows[1]["bound_estimate_m"]) < float(rows[0]["bound_estimate_m"])
     assert (sw / "gain_sweep.png").exists()
+
+
+def test_theory_on_a_run_shorter_than_the_window(tmp_path: Path) -> None:
+    scen = tmp_path / "s.toml"
+    scen.write_text('base = "paper"\nname = "short"\n[simulation]\nt_end = 0.5\n')
+    assert main(["theory", str(scen), "--out", str(tmp_path / "o")]) == 0
+    rep = json.loads((tmp_path / "o" / "stability.json").read_text())
+    assert rep["empirical_bounds"]["sup_norm_ev_z"] is None
+    assert rep["lyapunov"]["dVv_eq14_vs_numeric_max_rel"] is None

@@ -74,7 +74,16 @@ def test_base_override(tmp_path: Path) -> None:
     ({"path": {"v_max": 0.01}}, "path.v_max"),
     ({"simulation": {"sample_rate_hz": 0.0}}, "simulation.sample_rate_hz"),
     ({"simulation": {"mode": "fast"}}, "simulation.mode"),
-    ({"leader": {"a1": "one"}}, "Planar2.a1"),
+    ({"leader": {"a1": "one"}}, "leader.a1"),
+    ({"follower": {"a2": -1.0}}, "follower.a2"),
+    ({"leader": {"m_l1": 0.0, "m_l2": 0.0, "I_l1": 0.0, "I_l2": 0.0, "I_m1": 0.0, "I_m2": 0.0,
+                 "m_m2": 0.0}}, "leader.m_l1"),
+    ({"path": {"x_start": [0.2], "x_end": [0.1]}}, "path.x_start"),
+    ({"path": {"x_start": "ab"}}, "path.x_start"),
+    ({"path": {"t_c": "5"}}, "path.t_c"),
+    ({"initial": {"z": [1e300, 1e300]}}, "initial.z"),
+    ({"simulation": {"sample_rate_hz": 1e300}}, "simulation.sample_rate_hz"),
+    ({"simulation": {"t_end": 0.0015}}, "simulation.t_end"),
 ])
 def test_invalid_values_are_rejected_naming_the_field(patch: dict[str, object],
                                                       field: str) -> None:

@@ -48,7 +48,10 @@ def test_follower_design_formulas_hand_computed() -> None:
     c = design_follower_gains(0.01, Lambda_m=0.1, L1_M=1.0, M_M=100.0, F_m=3.0,
                               variant="corrected", V_M=1.0, J_M=2.0)
     assert c.c == pytest.approx(100 * 1 * 2 * 1 / 0.01)  # 20000
-    assert c.K_d_m == pytest.approx(20000)  # friction alone supplies the 1
+    assert c.K_d_m == pytest.approx(1 - 3 + 20000)  # friction credited
+    big_f = design_follower_gains(0.01, Lambda_m=0.1, L1_M=1.0, M_M=1.0, F_m=500.0,
+                                  variant="paper")
+    assert big_f.K_d_m == 0.0  # friction alone covers (31): any positive K_d
     assert c.K_p_m == pytest.approx(200010)
 
 

@@ -121,6 +121,12 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if result.status == "ok" else EXIT_STOPPED
 
 
+def _fmt(value: object, spec: str, width: int = 0) -> str:
+    """``value`` formatted by ``spec``, or a dash for a missing value."""
+    text = "-" if value is None else format(value, spec)
+    return text.rjust(width)
+
+
 def _theory(args: argparse.Namespace) -> int:
     from armsync.analysis.stability import stability_report
     from armsync.atomic import write_text_atomic
@@ -145,10 +151,10 @@ def _theory(args: argparse.Namespace) -> int:
                   f"K_p_m {d['K_p_m']:.4g}  K_d_m {d['K_d_m']:.4g};  scenario gains' balls: "
                   f"delta_v {b['delta_v']}, delta_e {b['delta_e']}")
         print(f"  dV/dt analytic vs numerical (max rel): (14) "
-              f"{lyap['dVv_eq14_vs_numeric_max_rel']:.2e}, (30) "
-              f"{lyap['dVe_eq30_vs_numeric_max_rel']:.2e}; sup ||(e_v, z)|| "
-              f"{emp['sup_norm_ev_z']:.4g}, sup ||(e, s)|| {emp['sup_norm_e_s']:.4g} "
-              f"over {emp['window_s']} s")
+              f"{_fmt(lyap['dVv_eq14_vs_numeric_max_rel'], '.2e')}, (30) "
+              f"{_fmt(lyap['dVe_eq30_vs_numeric_max_rel'], '.2e')}; sup ||(e_v, z)|| "
+              f"{_fmt(emp['sup_norm_ev_z'], '.4g')}, sup ||(e, s)|| "
+              f"{_fmt(emp['sup_norm_e_s'], '.4g')} over {emp['window_s']} s")
         print(f"  wrote {args.out}/stability.json, lyapunov.png and the run's files")
     return 0 if result.status == "ok" else EXIT_STOPPED
 
@@ -174,8 +180,8 @@ def _sweep_gains(args: argparse.Namespace) -> int:
         print(f"{'rule':7s}{'k':>6s}{'sup|x_v-x_m|':>14s}{'sup|x-x_m|':>12s}  status")
         for r in rows:
             est, syn = r["bound_estimate_m"], r["bound_sync_m"]
-            print(f"{r['kp_kd_rule']:7s}{r['k']:6g}{est if est is None else f'{est:14.4e}'}"
-                  f"{syn if syn is None else f'{syn:12.4e}'}  {r['status']}")
+            print(f"{r['kp_kd_rule']:7s}{r['k']:6g}{_fmt(est, '.4e', 14)}"
+                  f"{_fmt(syn, '.4e', 12)}  {r['status']}")
         print(f"  fitted log-log slopes: {slopes}")
         print(f"  wrote {args.out}/gain_sweep.csv, gain_sweep.json, gain_sweep.png")
     return 0

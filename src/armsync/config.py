@@ -26,6 +26,11 @@ from armsync.path import TrapezoidalPath
 #: Points along the desired path checked for reachability before a run.
 PATH_CHECK_POINTS = 101
 
+#: Most samples a run may have (the time series are held in memory).
+MAX_SAMPLES = 1e8
+#: Relative tolerance for ``t_end * rate`` to count as a whole number of samples.
+SAMPLE_GRID_TOL = 1e-9
+
 #: Tolerance on the asymmetry of a gain matrix, relative to its largest entry.
 SYMMETRY_RTOL = 1e-12
 
@@ -218,6 +223,13 @@ class SimSettings:
             _positive(getattr(self, name), f"simulation.{name}")
         if self.method not in ("Radau", "LSODA", "BDF", "RK45", "DOP853", "RK23"):
             raise ValueError(f"simulation.method: unknown solve_ivp method {self.method!r}")
+        steps = self.t_end * self.sample_rate_hz
+        if steps > MAX_SAMPLES:
+            raise ValueError(f"simulation.sample_rate_hz: t_end x rate = {steps:.3g} samples "
+                             f"exceeds {MAX_SAMPLES:.0e}")
+        if steps < 1.0 or abs(steps - round(steps)) > SAMPLE_GRID_TOL * max(steps, 1.0):
+            raise ValueError(f"simulation.t_end: {self.t_end} s is not a whole number of "
+                             f"samples at {self.sample_rate_hz} Hz")
         if isinstance(self.plant_substeps, bool) or not isinstance(self.plant_substeps, int) \
                 or self.plant_substeps < 1:
             raise ValueError(f"simulation.plant_substeps: expected an integer >= 1, "
@@ -252,6 +264,21 @@ class Scenario:
     def __post_init__(self) -> None:
         if not self.name:
             raise ValueError("name: must be a non-empty string")
+        n = self.leader.n
+        if self.follower.n != n:
+            raise ValueError(f"follower: has {self.follower.n} joints, the leader {n}")
+        for field_name in ("x_start", "x_end"):
+            if len(getattr(self.path, field_name)) != n:
+                raise ValueError(f"path.{field_name}: expected {n} numbers, got "
+                                 f"{len(getattr(self.path, field_name))}")
+        for obj, prefix in ((self.leader_control, "leader_control"), (self.virtual, "virtual"),
+                            (self.follower_control, "follower_control"),
+                            (self.initial, "initial")):
+            if obj.n != n:
+                raise ValueError(f"{prefix}: sized for {obj.n} coordinates, the arms have {n}")
+        if max(abs(v) for v in self.initial.z) > self.simulation.divergence_bound:
+            raise ValueError(f"initial.z: beyond simulation.divergence_bound "
+                             f"{self.simulation.divergence_bound:g}")
         x0, x1 = np.asarray(self.path.x_start), np.asarray(self.path.x_end)
         for lam in np.linspace(0.0, 1.0, PATH_CHECK_POINTS):
             point = (1.0 - lam) * x0 + lam * x1

@@ -49,8 +49,19 @@ class TrapezoidalPath:
     _unit: Array = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "x_start", tuple(float(v) for v in self.x_start))
-        object.__setattr__(self, "x_end", tuple(float(v) for v in self.x_end))
+        for name in ("x_start", "x_end"):
+            value = getattr(self, name)
+            try:
+                if isinstance(value, str):
+                    raise TypeError
+                object.__setattr__(self, name, tuple(float(v) for v in value))
+            except (TypeError, ValueError):
+                raise ValueError(f"path.{name}: expected a list of numbers, got {value!r}") \
+                    from None
+        for name in ("t_f", "t_c", "v_max"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"path.{name}: expected a number, got {value!r}")
         if len(self.x_start) != len(self.x_end):
             raise ValueError("path.x_end: must have the length of path.x_start")
         for name in ("x_start", "x_end"):

@@ -131,6 +131,11 @@ def from_dict(raw: dict[str, Any]) -> Scenario:
                 parts[table] = cls(**values)
             except TypeError as exc:
                 raise ScenarioError(f"{table}: {exc}") from None
+            except ValueError as exc:
+                msg = str(exc)
+                if msg.startswith("Planar2."):  # name the arm, not the class
+                    msg = f"{table}." + msg.removeprefix("Planar2.")
+                raise ScenarioError(msg) from None
         return Scenario(name=raw.get("name", "unnamed"), description=raw.get("description", ""),
                         **parts)
     except ScenarioError:

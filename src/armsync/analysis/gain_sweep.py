@@ -5,7 +5,9 @@ Each point is a new scenario built with :func:`dataclasses.replace` and run by t
 (``"fixed"``, the paper's Sect. 6 choice) or follow the design rule (31) (``"design"``):
 the margins ``Lambda_m K_pm - 1`` and ``K_dm - max(1 - F_m, 0)`` of (31) must grow in
 proportion to ``c``, which is proportional to ``L1_M = k``; the rule is anchored so that
-k = 1 gives the scenario's own gains (it holds the ``delta_e`` those gains imply).
+k = 1 gives the scenario's own gains (it holds the ``delta_e`` those gains imply). It does
+not credit the friction ``F_m`` to ``K_d`` (which (31) would allow), so that ``K_d`` stays
+positive for small k.
 """
 
 from __future__ import annotations

@@ -71,9 +71,14 @@ def stability_report(result: Result, *, delta_v: float, delta_e: float, ell: flo
                 _fraction(series.dV_v > 0, outside_v) if r_v is not None else None,
             "fraction_dVe_positive_outside_delta_e":
                 _fraction(series.dV_e > 0, outside_e) if r_e is not None else None,
+            "fraction_dV_positive_outside_both":
+                _fraction(series.dV > 0, outside_v & outside_e)
+                if r_v is not None and r_e is not None else None,
         }
 
-    def mismatch(a: np.ndarray, b: np.ndarray) -> float:
+    def mismatch(a: np.ndarray, b: np.ndarray) -> float | None:
+        if not np.any(late):
+            return None
         return float(np.max(np.abs(a[late] - b[late])) / max(np.max(np.abs(a[late])), 1e-300))
 
     report = {

@@ -178,15 +178,16 @@ def design_follower_gains(delta_e: float, *, Lambda_m: float, L1_M: float, M_M: 
     """Smallest eigenvalues of ``K_p``, ``K_d`` making (31) give ``dV_e <= -||(e, s)||^2``.
 
     (31): ``dV_e <= -(F_m + K_dm - c)||s||^2 - (Lambda_m K_pm - c)||e||^2`` outside the
-    ball ``delta_e``; both brackets ``>= 1`` gives ``K_dm = max(1 - F_m + c, c)`` (the
-    second when friction alone supplies the 1) and ``K_pm = (1 + c) / Lambda_m``.
+    ball ``delta_e``; both brackets ``>= 1`` gives ``K_dm = 1 - F_m + c`` and
+    ``K_pm = (1 + c) / Lambda_m``. ``K_dm = 0`` is returned when friction alone covers
+    the bracket: then any positive ``K_d`` satisfies (31).
     """
     if not (math.isfinite(delta_e) and delta_e > 0.0):
         raise GainDesignError(f"delta_e: must be a finite number > 0, got {delta_e!r}")
     if not Lambda_m > 0.0:
         raise GainDesignError(f"Lambda: smallest eigenvalue must be > 0, got {Lambda_m!r}")
     c = _follower_c(variant, M_M, L1_M, V_M, J_M) / delta_e
-    K_d_m = max(1.0 - F_m + c, c)
+    K_d_m = max(1.0 - F_m + c, 0.0)
     K_p_m = (1.0 + c) / Lambda_m
     return FollowerDesign(variant, delta_e, c, K_p_m, K_d_m)
 

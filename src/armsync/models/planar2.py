@@ -166,6 +166,10 @@ class Planar2:
         if self.drive not in ("voltage", "torque"):
             raise ValueError(f"Planar2.drive: expected 'voltage' or 'torque', got {self.drive!r}")
         object.__setattr__(self, "coeffs", self._pack())
+        for q2 in np.linspace(0.0, 2.0 * math.pi, 73):
+            if np.min(np.linalg.eigvalsh(self.mass_matrix(np.array([0.0, q2])))) <= 0.0:
+                raise ValueError("Planar2.m_l1: the masses and inertias give a mass matrix that "
+                                 f"is not positive definite (at q2 = {q2:.3g} rad)")
 
     def _pack(self) -> Array:
         a1, a2, l1, l2 = self.a1, self.a2, self.l1, self.l2
