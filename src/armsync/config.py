@@ -19,8 +19,7 @@ from typing import Literal
 
 import numpy as np
 
-from armsync.models.base import Array
-from armsync.models.planar2 import Planar2
+from armsync.models.base import Array, ArmModel
 from armsync.path import TrapezoidalPath
 
 #: Points along the desired path checked for reachability before a run.
@@ -168,10 +167,12 @@ class InitialState:
     x_m: tuple[float, ...]
     x_v: tuple[float, ...]
     x: tuple[float, ...]
-    z: tuple[float, ...] = (0.0, 0.0)
+    z: tuple[float, ...] | None = None
     n: int = 2
 
     def __post_init__(self) -> None:
+        if self.z is None:
+            object.__setattr__(self, "z", (0.0,) * self.n)
         for name in ("x_m", "x_v", "x", "z"):
             object.__setattr__(self, name, _vector(getattr(self, name), self.n,
                                                    f"initial.{name}"))
@@ -251,8 +252,8 @@ class Scenario:
     """A complete, validated leader-follower synchronization scenario."""
 
     name: str
-    leader: Planar2
-    follower: Planar2
+    leader: ArmModel
+    follower: ArmModel
     path: TrapezoidalPath
     leader_control: LeaderGains
     virtual: VirtualGains
@@ -276,7 +277,7 @@ class Scenario:
                             (self.initial, "initial")):
             if obj.n != n:
                 raise ValueError(f"{prefix}: sized for {obj.n} coordinates, the arms have {n}")
-        if max(abs(v) for v in self.initial.z) > self.simulation.divergence_bound:
+        if max(abs(v) for v in self.initial.z or ()) > self.simulation.divergence_bound:
             raise ValueError(f"initial.z: beyond simulation.divergence_bound "
                              f"{self.simulation.divergence_bound:g}")
         x0, x1 = np.asarray(self.path.x_start), np.asarray(self.path.x_end)

@@ -18,6 +18,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from armsync.analysis.gain_sweep import fitted_slopes  # noqa: E402
 from armsync.analysis.lyapunov import LyapunovSeries  # noqa: E402
 from armsync.atomic import write_atomic  # noqa: E402
+from armsync.models.base import coordinate_groups  # noqa: E402
 from armsync.result import Result  # noqa: E402
 
 #: Legend names of the two components of a planar operational space.
@@ -31,23 +32,42 @@ FIGURE2_ROWS = (
 )
 
 
+def _component_names(group: str, part: slice, n: int) -> list[str]:
+    if group == "position" and n == 2:
+        return list(COMPONENT_NAMES)
+    if group == "position":
+        return ["x", "y", "z"][: part.stop - part.start]
+    if part.stop - part.start == 3:
+        return ["alpha (Z)", "beta (Y)", "gamma (X)"]
+    return ["phi (Z)"]
+
+
 def figure2(result: Result) -> Figure:
-    """Figure 2 of the paper: total, virtual and coordination errors, both components."""
-    fig, axes = plt.subplots(3, 2, figsize=(10, 8.5), sharex=True, squeeze=False)
+    """Figure 2 of the paper: total, virtual and coordination errors, every component.
+
+    Columns: positions, then velocities; for arms with an orientation the position and
+    orientation coordinates get separate panels.
+    """
+    groups = coordinate_groups(result.scenario.leader)
+    n = result["x"].shape[1]
+    cols = [(g, "") for g in groups] + [(g, "d") for g in groups]
+    fig, axes = plt.subplots(3, len(cols), figsize=(5 * len(cols), 8.5), sharex=True,
+                             squeeze=False)
     t = result.t
     for row, (label, pos, vel) in enumerate(FIGURE2_ROWS):
-        for col, (pair, unit, prefix) in enumerate(((pos, "m", ""), (vel, "m/s", "d"))):
+        for col, ((group, part, unit), prefix) in enumerate(cols):
             ax = axes[row][col]
-            err = result[pair[0]] - result[pair[1]]
-            for i in range(err.shape[1]):
-                name = COMPONENT_NAMES[i] if err.shape[1] == 2 else f"component {i + 1}"
+            pair = pos if not prefix else vel
+            err = (result[pair[0]] - result[pair[1]])[:, part]
+            for i, name in enumerate(_component_names(group, part, n)):
                 ax.plot(t, err[:, i], lw=1.0, label=name)
             ax.axhline(0.0, color="0.6", lw=0.5)
             sym = label if not prefix else "d/dt(" + label + ")"
-            ax.set_ylabel(f"{sym} [{unit}]")
+            ax.set_ylabel(f"{sym} [{unit if not prefix else unit + '/s'}]")
             ax.grid(True, alpha=0.3)
             if row == 0:
-                ax.set_title("positions" if col == 0 else "velocities")
+                kind = "velocities" if prefix else "positions"
+                ax.set_title(f"{group} ({kind})" if len(groups) > 1 else kind)
                 ax.legend(loc="upper right", fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")

@@ -25,6 +25,18 @@ from armsync.config import (
     VirtualGains,
 )
 from armsync.models.planar2 import Planar2
+
+#: Arm model classes by the ``model`` key of a ``[leader]``/``[follower]`` table.
+ARM_KINDS: dict[str, type] = {"planar2": Planar2}
+
+
+def _arm_kinds() -> dict[str, type]:
+    """``planar2`` always; ``urdf`` when Pinocchio is importable (loaded on first use)."""
+    if "urdf" not in ARM_KINDS:
+        from armsync.models.pinocchio_arm import PinocchioArm
+
+        ARM_KINDS["urdf"] = PinocchioArm
+    return ARM_KINDS
 from armsync.path import TrapezoidalPath
 
 _TOP_KEYS = {"name", "description", "base"}
@@ -35,6 +47,7 @@ _TABLES: dict[str, type] = {
 }
 #: Fields of the config classes that are derived, not set from files.
 _HIDDEN = {"coeffs", "n"}
+_ARM_TABLES = ("leader", "follower")
 
 
 class ScenarioError(ValueError):
@@ -96,6 +109,20 @@ def _fields(cls: type) -> dict[str, dataclasses.Field[Any]]:
     return {f.name: f for f in dataclasses.fields(cls) if f.name not in _HIDDEN and f.init}
 
 
+def _arm_class(table: str, values: dict[str, Any]) -> tuple[type, dict[str, Any]]:
+    values = dict(values)
+    kind = values.pop("model", "planar2")
+    kinds = _arm_kinds()
+    if kind not in kinds:
+        raise ScenarioError(f"{table}.model: expected one of {', '.join(kinds)}, got {kind!r}")
+    cls = kinds[kind]
+    if kind == "urdf":  # TOML lists to the tuples the dataclass documents
+        for key in ("base_gravity", "q_seed", "orientation_reference"):
+            if isinstance(values.get(key), list):
+                values[key] = tuple(values[key])
+    return cls, values
+
+
 def from_dict(raw: dict[str, Any]) -> Scenario:
     """Build and validate a :class:`Scenario` from a (merged) scenario table.
 
@@ -117,14 +144,19 @@ def from_dict(raw: dict[str, Any]) -> Scenario:
             values = raw.get(table, {})
             if not isinstance(values, dict):
                 raise ScenarioError(f"{table}: expected a table")
+            if table in _ARM_TABLES:
+                cls, values = _arm_class(table, values)
+            elif "n" in {f.name for f in dataclasses.fields(cls)}:
+                values = {**values, "n": parts["leader"].n}
             allowed = _fields(cls)
             for key in values:
-                if key not in allowed:
+                if key not in allowed and key != "n":
                     raise ScenarioError(f"{table}.{key}: unknown key; expected one of "
                                         f"{', '.join(allowed)}")
             missing = [k for k, f in allowed.items()
                        if k not in values and f.default is dataclasses.MISSING
                        and f.default_factory is dataclasses.MISSING]
+            values = {k: v for k, v in values.items() if k in allowed or k == "n"}
             if missing:
                 raise ScenarioError(f"{table}.{missing[0]}: missing")
             try:
@@ -135,6 +167,8 @@ def from_dict(raw: dict[str, Any]) -> Scenario:
                 msg = str(exc)
                 if msg.startswith("Planar2."):  # name the arm, not the class
                     msg = f"{table}." + msg.removeprefix("Planar2.")
+                elif table in _ARM_TABLES and not msg.startswith(table):
+                    msg = f"{table}.{msg}"
                 raise ScenarioError(msg) from None
         return Scenario(name=raw.get("name", "unnamed"), description=raw.get("description", ""),
                         **parts)
@@ -150,6 +184,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
 
 def _toml_value(value: Any) -> str:
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
     if isinstance(value, str):
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(value, bool):
@@ -167,6 +203,11 @@ def to_toml(sc: Scenario) -> str:
     for table, cls in _TABLES.items():
         lines += ["", f"[{table}]"]
         obj = getattr(sc, table)
+        if table in _ARM_TABLES:
+            cls = type(obj)
+            lines.append(f"model = {_toml_value(cls.kind)}")
         for key in _fields(cls):
-            lines.append(f"{key} = {_toml_value(getattr(obj, key))}")
+            value = getattr(obj, key)
+            if value is not None:  # TOML has no null: an omitted key takes its default
+                lines.append(f"{key} = {_toml_value(value)}")
     return "\n".join(lines) + "\n"

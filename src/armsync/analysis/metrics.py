@@ -4,6 +4,9 @@ Definitions (all norms Euclidean over the error vector at one sample):
 
 * errors ``sync = x - x_m``, ``estimate = x_v - x_m``, ``coordination = x - x_v``;
   velocities ``dx - dx_m``, ``dx_v - dx_m``, ``dx - dx_v`` with ``dx_v`` from Eq. (19);
+  for arms with an orientation group (``pose-zyx``, ``planar-xyphi``) ``position`` and
+  ``velocity`` use the position coordinates only, and ``orientation`` [rad] and
+  ``orientation_rate`` [rad/s] are added for the angles;
 * ``peak``: the largest norm over the samples in the window ``[5, 25]`` s (both ends
   included); ``rms``: ``sqrt(mean(norm^2))`` over those samples; ``at_25``: the norm at
   the sample ``t = 25`` s; ``at_end``: the norm at the last sample. A window past the
@@ -21,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from armsync.models.base import Array
+from armsync.models.base import Array, coordinate_groups
 from armsync.result import Result
 
 #: The window of the error statistics [s].
@@ -44,9 +47,9 @@ def _opt(value: float) -> float | None:
     return None if not math.isfinite(value) else float(value)
 
 
-def error_norm(result: Result, a: str, b: str) -> Array:
-    """Per-sample Euclidean norm of ``result[a] - result[b]``."""
-    return np.linalg.norm(result[a] - result[b], axis=1)
+def error_norm(result: Result, a: str, b: str, part: slice = slice(None)) -> Array:
+    """Per-sample Euclidean norm of ``result[a] - result[b]`` over the coordinates ``part``."""
+    return np.linalg.norm((result[a] - result[b])[:, part], axis=1)
 
 
 def error_stats(t: Array, norm: Array, dt: float) -> dict[str, float | None]:
@@ -75,14 +78,19 @@ def compute_metrics(result: Result) -> dict[str, Any]:
     """The ``metrics.json`` dictionary of a run (definitions in the module docstring)."""
     t = result.t
     dt = result.scenario.simulation.dt
-    errors = {
-        name: {
-            "position": error_stats(t, error_norm(result, *pos), dt),
-            "velocity": error_stats(t, error_norm(result, *vel), dt),
+    groups = coordinate_groups(result.scenario.leader)
+    p_part = groups[0][1]
+    errors: dict[str, dict[str, Any]] = {}
+    for name, (pos, vel) in ERROR_PAIRS.items():
+        errors[name] = {
+            "position": error_stats(t, error_norm(result, *pos, p_part), dt),
+            "velocity": error_stats(t, error_norm(result, *vel, p_part), dt),
         }
-        for name, (pos, vel) in ERROR_PAIRS.items()
-    }
-    sync = error_norm(result, "x", "x_m")
+        for _, part, _ in groups[1:]:
+            errors[name]["orientation"] = error_stats(t, error_norm(result, *pos, part), dt)
+            errors[name]["orientation_rate"] = error_stats(t, error_norm(result, *vel, part),
+                                                           dt)
+    sync = error_norm(result, "x", "x_m", p_part)
     t_end = result.failure.t_s if result.failure is not None else result.t_end_s
     return {
         "scenario": result.scenario.name,

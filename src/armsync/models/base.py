@@ -77,3 +77,17 @@ class ArmModel(Protocol):
     def reaches(self, x: Array) -> bool:
         """Whether ``x`` lies inside the arm's workspace."""
         ...
+
+
+def coordinate_groups(model: ArmModel) -> list[tuple[str, slice, str]]:
+    """Groups of operational coordinates: ``(name, slice, unit)``, position first.
+
+    Two-link and ``planar-xy`` arms have only a position; ``planar-xyphi`` and
+    ``pose-zyx`` arms add an orientation group (angles in rad).
+    """
+    coords = getattr(model, "coordinates", None)
+    if coords == "pose-zyx":
+        return [("position", slice(0, 3), "m"), ("orientation", slice(3, 6), "rad")]
+    if coords == "planar-xyphi":
+        return [("position", slice(0, 2), "m"), ("orientation", slice(2, 3), "rad")]
+    return [("position", slice(0, model.n), "m")]

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 
@@ -123,6 +123,8 @@ class Planar2:
         back-EMF damping of a voltage-driven motor, [2]_ Sect. 6.7); ``"torque"``:
         ``k_r^2 F_m`` (current-driven motor, no back-EMF damping).
     """
+
+    kind: ClassVar[str] = "planar2"
 
     a1: float = 1.0
     a2: float = 1.0

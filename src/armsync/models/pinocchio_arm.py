@@ -1,0 +1,338 @@
+r"""Arms from URDF through Pinocchio, with a minimal operational space of dimension n.
+
+Joint-space terms come from Pinocchio: ``crba`` (inertia), ``computeCoriolisMatrix``
+(Christoffel-consistent ``C``), ``computeGeneralizedGravity``, the frame Jacobian and
+its time variation in the ``LOCAL_WORLD_ALIGNED`` frame. Viscous joint friction and
+rotor inertia (diagonal armature, as Pinocchio models it) come from the scenario.
+
+Operational coordinates (``m = n``):
+
+``"pose-zyx"`` (n = 6)
+    Position of the frame origin in the base frame, then the ZYX Euler angles
+    ``(alpha, beta, gamma)`` of ``R_ref^T R`` (``R = R_ref Rz(alpha) Ry(beta) Rx(gamma)``),
+    where ``R_ref`` is a fixed reference orientation given by the scenario, so that the
+    angles stay near zero along the task. Angular velocity ``omega`` (base frame) maps
+    to Euler rates by ``dphi = T(phi)^-1 R_ref^T omega`` with
+    ``T = [[0, -sa, ca cb], [0, ca, sa cb], [1, 0, -sb]]``, singular at ``cos(beta) = 0``.
+``"planar-xy"`` (n = 2) and ``"planar-xyphi"`` (n = 3)
+    For arms whose joints all turn about the base z axis: the frame's ``(x, y)`` and, for
+    n = 3, its rotation angle about z.
+
+Arms with more joints than coordinates are reduced with ``lock_joints`` (locked at the
+given positions); any other mismatch is rejected with a message saying so.
+
+References
+----------
+.. [1] J. Carpentier et al., "The Pinocchio C++ library", IEEE/SICE SII, 2019.
+.. [2] B. Siciliano, L. Sciavicco, L. Villani, G. Oriolo, *Robotics: Modelling,
+   Planning and Control*, Springer, 2009, Sect. 3.6 (analytical Jacobian).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+import pinocchio as pin
+
+from armsync.models.base import Array
+
+Coordinates = Literal["pose-zyx", "planar-xy", "planar-xyphi"]
+COORDINATE_DIMS: dict[str, int] = {"pose-zyx": 6, "planar-xy": 2, "planar-xyphi": 3}
+
+#: Newton iterations and tolerance of the numerical inverse kinematics.
+IK_ITERATIONS = 200
+IK_TOL = 1e-12
+#: Largest Newton step in joint space [rad], for robustness far from the solution.
+IK_MAX_STEP = 0.3
+
+
+def robots_dir() -> Path:
+    """Folder of the URDFs shipped by the ``example-robot-data`` package."""
+    import cmeel  # type: ignore[import-not-found]  # ships with example-robot-data's deps
+
+    return Path(cmeel.__path__[0]).parent / "cmeel.prefix" / "share" / "example-robot-data" \
+        / "robots"
+
+
+#: Short names of the example-robot-data arms usable here, to their URDF files.
+ROBOTS = {
+    "ur3": "ur_description/urdf/ur3_robot.urdf",  # ur3.urdf in the package is an empty stub
+    "ur5": "ur_description/urdf/ur5_robot.urdf",
+    "ur10": "ur_description/urdf/ur10_robot.urdf",
+    "z1": "z1_description/urdf/z1.urdf",
+    "xarm7": "xarm_description/urdf/xarm7.urdf",
+}
+
+
+def resolve_urdf(urdf: str) -> Path:
+    """A short robot name of :data:`ROBOTS` or a path, as an existing URDF file."""
+    if urdf in ROBOTS:
+        path = robots_dir() / ROBOTS[urdf]
+    else:
+        path = Path(urdf).expanduser()
+    if not path.is_file():
+        raise ValueError(f"urdf: {urdf!r} is neither one of {', '.join(ROBOTS)} nor a file")
+    return path
+
+
+def zyx_from_matrix(R: Array) -> Array:
+    """ZYX Euler angles ``(alpha, beta, gamma)`` with ``R = Rz(alpha) Ry(beta) Rx(gamma)``."""
+    beta = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
+    alpha = math.atan2(R[1, 0], R[0, 0])
+    gamma = math.atan2(R[2, 1], R[2, 2])
+    return np.array([alpha, beta, gamma])
+
+
+def matrix_from_zyx(phi: Array) -> Array:
+    """Rotation matrix ``Rz(alpha) Ry(beta) Rx(gamma)``."""
+    a, b, c = phi
+    ca, sa, cb, sb, cc, sc = (math.cos(a), math.sin(a), math.cos(b), math.sin(b),
+                              math.cos(c), math.sin(c))
+    return np.array([[ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc],
+                     [sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc],
+                     [-sb, cb * sc, cb * cc]])
+
+
+def zyx_rate_matrix(phi: Array) -> Array:
+    """``T(phi)`` with ``omega = T(phi) dphi`` (omega in the fixed frame)."""
+    a, b = phi[0], phi[1]
+    ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)
+    return np.array([[0.0, -sa, ca * cb], [0.0, ca, sa * cb], [1.0, 0.0, -sb]])
+
+
+def zyx_rate_matrix_dot(phi: Array, dphi: Array) -> Array:
+    """Time derivative of :func:`zyx_rate_matrix` along ``dphi``."""
+    a, b = phi[0], phi[1]
+    da, db = dphi[0], dphi[1]
+    ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)
+    return np.array([[0.0, -ca * da, -sa * cb * da - ca * sb * db],
+                     [0.0, -sa * da, ca * cb * da - sa * sb * db],
+                     [0.0, 0.0, -cb * db]])
+
+
+def _per_joint(value: Any, n: int, name: str) -> Array:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise ValueError(f"{name}: expected one finite number >= 0 or {n} of them")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class PinocchioArm:
+    """An arm loaded from URDF, with Pinocchio's joint-space terms.
+
+    Parameters
+    ----------
+    urdf : str
+        A short name of :data:`ROBOTS` (example-robot-data) or a URDF path.
+    frame : str
+        End-effector frame (``"tool0"`` for the UR arms).
+    coordinates : {"pose-zyx", "planar-xy", "planar-xyphi"}
+        Operational coordinates (module docstring); their number must equal the joints'.
+    joint_friction : float or list of float
+        Viscous friction per joint [N m s/rad].
+    armature : float or list of float
+        Reflected rotor inertia per joint, added to the diagonal of ``M`` [kg m^2].
+    base_gravity : list of 3 float
+        Gravity acceleration in the base frame [m/s^2].
+    lock_joints : dict of str to float
+        Joints removed from the model, locked at the given position [rad].
+    q_seed : list of float
+        Start of the numerical inverse kinematics: selects the branch (elbow, wrist).
+    orientation_reference : list of 3 float
+        ZYX Euler angles of ``R_ref`` in the base frame (``"pose-zyx"`` only).
+    """
+
+    kind: ClassVar[str] = "urdf"
+
+    urdf: str
+    frame: str
+    coordinates: Coordinates = "pose-zyx"
+    joint_friction: Any = 0.0
+    armature: Any = 0.0
+    base_gravity: tuple[float, ...] = (0.0, 0.0, -9.81)
+    lock_joints: dict[str, float] = field(default_factory=dict)
+    q_seed: tuple[float, ...] | None = None
+    orientation_reference: tuple[float, ...] = (0.0, 0.0, 0.0)
+    _model: Any = field(init=False, repr=False)
+    _data: Any = field(init=False, repr=False)
+    _fid: int = field(init=False, repr=False)
+    _F: Array = field(init=False, repr=False)
+    _armature: Array = field(init=False, repr=False)
+    _R_ref: Array = field(init=False, repr=False)
+    _seed: Array = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.coordinates not in COORDINATE_DIMS:
+            raise ValueError(f"coordinates: expected one of {', '.join(COORDINATE_DIMS)}, "
+                             f"got {self.coordinates!r}")
+        model = pin.buildModelFromUrdf(str(resolve_urdf(self.urdf)))
+        if self.lock_joints:
+            ids, q_ref = [], pin.neutral(model)
+            for name, value in self.lock_joints.items():
+                if not model.existJointName(name):
+                    raise ValueError(f"lock_joints: no joint {name!r} in {self.urdf}")
+                jid = model.getJointId(name)
+                ids.append(jid)
+                q_ref[model.joints[jid].idx_q] = float(value)
+            model = pin.buildReducedModel(model, ids, q_ref)
+        if model.nq != model.nv:
+            raise ValueError(f"urdf: {self.urdf} has joints with nq != nv (continuous or "
+                             "free joints); only revolute/prismatic chains are supported")
+        m = COORDINATE_DIMS[self.coordinates]
+        if model.nv != m:
+            names = [model.names[i] for i in range(1, model.njoints)]
+            raise ValueError(f"urdf: {self.urdf} has {model.nv} joints {names} but "
+                             f"coordinates {self.coordinates!r} need n = m = {m}; reduce it "
+                             "with lock_joints")
+        if not model.existFrame(self.frame):
+            raise ValueError(f"frame: no frame {self.frame!r} in {self.urdf}")
+        g = np.asarray(self.base_gravity, dtype=float)
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise ValueError("base_gravity: expected 3 finite numbers")
+        model.gravity.linear = g
+        n = model.nv
+        seed = pin.neutral(model) if self.q_seed is None else np.asarray(self.q_seed, float)
+        if seed.shape != (n,) or not np.all(np.isfinite(seed)):
+            raise ValueError(f"q_seed: expected {n} finite numbers")
+        ref = np.asarray(self.orientation_reference, dtype=float)
+        if ref.shape != (3,) or not np.all(np.isfinite(ref)):
+            raise ValueError("orientation_reference: expected 3 finite ZYX angles")
+        try:
+            fid = model.getFrameId(self.frame)
+        except ValueError:  # a joint and a body share the name: take the body
+            fid = model.getFrameId(self.frame, pin.FrameType.BODY)
+        for name, value in (("_model", model), ("_data", model.createData()), ("_fid", fid),
+                            ("_F", np.diag(_per_joint(self.joint_friction, n,
+                                                      "joint_friction"))),
+                            ("_armature", _per_joint(self.armature, n, "armature")),
+                            ("_R_ref", matrix_from_zyx(ref)), ("_seed", seed)):
+            object.__setattr__(self, name, value)
+
+    @property
+    def n(self) -> int:
+        """Number of joints (= operational coordinates)."""
+        return int(self._model.nv)
+
+    @property
+    def model(self) -> Any:
+        """The (reduced) Pinocchio model, constant."""
+        return self._model
+
+    # -- kinematics -------------------------------------------------------------
+    def _placement(self, q: Array) -> Any:
+        pin.framesForwardKinematics(self._model, self._data, q)
+        return self._data.oMf[self._fid]
+
+    def _coords(self, M: Any) -> Array:
+        p, R = M.translation, M.rotation
+        if self.coordinates == "pose-zyx":
+            return np.concatenate([p, zyx_from_matrix(self._R_ref.T @ R)])
+        if self.coordinates == "planar-xy":
+            return p[:2].copy()
+        return np.array([p[0], p[1], math.atan2(R[1, 0], R[0, 0])])
+
+    def fk(self, q: Array) -> Array:
+        """Operational coordinates of the frame, Eq. (5)."""
+        return self._coords(self._placement(q))
+
+    def _geometric(self, q: Array) -> Array:
+        return pin.computeFrameJacobian(self._model, self._data, q, self._fid,
+                                        pin.LOCAL_WORLD_ALIGNED)
+
+    def jacobian(self, q: Array) -> Array:
+        """Analytical Jacobian of :meth:`fk`, Eq. (2)."""
+        J6 = self._geometric(q)
+        if self.coordinates == "planar-xy":
+            return J6[:2].copy()
+        if self.coordinates == "planar-xyphi":
+            return J6[[0, 1, 5]].copy()
+        phi = self.fk(q)[3:]
+        J_phi = np.linalg.solve(zyx_rate_matrix(phi), self._R_ref.T @ J6[3:])
+        return np.vstack([J6[:3], J_phi])
+
+    def jacobian_dot(self, q: Array, dq: Array) -> Array:
+        """Time derivative of :meth:`jacobian` along ``dq``."""
+        pin.computeJointJacobiansTimeVariation(self._model, self._data, q, dq)
+        pin.updateFramePlacements(self._model, self._data)
+        dJ6 = pin.getFrameJacobianTimeVariation(self._model, self._data, self._fid,
+                                                pin.LOCAL_WORLD_ALIGNED)
+        if self.coordinates == "planar-xy":
+            return dJ6[:2].copy()
+        if self.coordinates == "planar-xyphi":
+            return dJ6[[0, 1, 5]].copy()
+        J6 = self._geometric(q)
+        phi = self.fk(q)[3:]
+        T = zyx_rate_matrix(phi)
+        J_w = self._R_ref.T @ J6[3:]
+        J_phi = np.linalg.solve(T, J_w)
+        dT = zyx_rate_matrix_dot(phi, J_phi @ dq)
+        # d/dt (T^-1 J_w) = T^-1 (dJ_w - dT T^-1 J_w)
+        dJ_phi = np.linalg.solve(T, self._R_ref.T @ dJ6[3:] - dT @ J_phi)
+        return np.vstack([dJ6[:3], dJ_phi])
+
+    # -- dynamics ---------------------------------------------------------------
+    def mass_matrix(self, q: Array) -> Array:
+        """``crba`` plus the diagonal armature."""
+        M = pin.crba(self._model, self._data, q).copy()
+        M[np.diag_indices_from(M)] += self._armature
+        return M
+
+    def coriolis_matrix(self, q: Array, dq: Array) -> Array:
+        """Pinocchio's Coriolis matrix (Christoffel-consistent)."""
+        return pin.computeCoriolisMatrix(self._model, self._data, q, dq).copy()
+
+    def gravity(self, q: Array) -> Array:
+        """Generalized gravity."""
+        return pin.computeGeneralizedGravity(self._model, self._data, q).copy()
+
+    def friction_matrix(self, q: Array) -> Array:
+        """Diagonal viscous friction from the scenario."""
+        return self._F
+
+    def singularity_measure(self, q: Array) -> float:
+        """Smallest singular value of the geometric Jacobian, and ``|cos beta|`` for poses."""
+        J6 = self._geometric(q)
+        if self.coordinates == "pose-zyx":
+            s = float(np.linalg.svd(J6, compute_uv=False)[-1])
+            return min(s, abs(math.cos(self.fk(q)[4])))
+        rows = [0, 1] if self.coordinates == "planar-xy" else [0, 1, 5]
+        return float(np.linalg.svd(J6[rows], compute_uv=False)[-1])
+
+    # -- inverse kinematics ------------------------------------------------------
+    def inverse_kinematics(self, x: Array, q0: Array | None = None) -> Array:  # noqa: D417
+        """Newton's method on the analytical Jacobian from ``q0`` (default ``q_seed``).
+
+        Raises
+        ------
+        ValueError
+            If it does not converge (unreachable or singular target).
+        """
+        x = np.asarray(x, dtype=float)
+        q = (self._seed if q0 is None else np.asarray(q0, dtype=float)).copy()
+        for _ in range(IK_ITERATIONS):
+            err = x - self.fk(q)
+            if np.max(np.abs(err)) < IK_TOL:
+                return q
+            try:
+                step = np.linalg.solve(self.jacobian(q), err)
+            except np.linalg.LinAlgError:
+                break
+            norm = np.max(np.abs(step))
+            q = q + (step if norm <= IK_MAX_STEP else step * (IK_MAX_STEP / norm))
+        raise ValueError(f"position {x.tolist()} not reached by {self.urdf}:{self.frame} "
+                         "from the seed (outside the workspace, or singular)")
+
+    def reaches(self, x: Array) -> bool:
+        """Whether :meth:`inverse_kinematics` converges for ``x``."""
+        try:
+            self.inverse_kinematics(x)
+        except ValueError:
+            return False
+        return True
