@@ -19,7 +19,7 @@ from typing import Literal
 
 import numpy as np
 
-from armsync.models.base import Array, ArmModel
+from armsync.models.base import ArmModel, Array
 from armsync.path import TrapezoidalPath
 
 #: Points along the desired path checked for reachability before a run.

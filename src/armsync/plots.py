@@ -67,7 +67,7 @@ def figure2(result: Result) -> Figure:
             ax.grid(True, alpha=0.3)
             if row == 0:
                 kind = "velocities" if prefix else "positions"
-                ax.set_title(f"{group} ({kind})" if len(groups) > 1 else kind)
+                ax.set_title((f"{group} rate" if prefix else group) if len(groups) > 1 else kind)
                 ax.legend(loc="upper right", fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")

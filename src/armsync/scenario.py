@@ -25,6 +25,7 @@ from armsync.config import (
     VirtualGains,
 )
 from armsync.models.planar2 import Planar2
+from armsync.path import TrapezoidalPath
 
 #: Arm model classes by the ``model`` key of a ``[leader]``/``[follower]`` table.
 ARM_KINDS: dict[str, type] = {"planar2": Planar2}
@@ -37,7 +38,7 @@ def _arm_kinds() -> dict[str, type]:
 
         ARM_KINDS["urdf"] = PinocchioArm
     return ARM_KINDS
-from armsync.path import TrapezoidalPath
+
 
 _TOP_KEYS = {"name", "description", "base"}
 _TABLES: dict[str, type] = {

@@ -48,6 +48,8 @@ VARIANTS: tuple[Variant, ...] = ("paper", "corrected")
 
 #: Joint-space grid points per joint for the Jacobian bound (includes q = 0 and +-pi).
 JACOBIAN_GRID = 121
+#: Largest number of Jacobian evaluations for the bound (grid or samples).
+JACOBIAN_MAX_POINTS = 20_000
 #: Path points at which the follower's M_x and F_x are bounded.
 PATH_POINTS = 201
 #: Values of lambda searched when inverting (15) for the ball of given gains.
@@ -72,11 +74,23 @@ def require_definite_Vv(L2: Array) -> None:
 
 
 def jacobian_bound(model: ArmModel, grid: int = JACOBIAN_GRID) -> float:
-    """``J_M = max_q ||J(q)||_2`` over a joint grid on ``[-pi, pi]^n`` (computed, not assumed)."""
-    axes = [np.linspace(-math.pi, math.pi, grid)] * model.n
+    """``J_M = max_q ||J(q)||_2`` over ``[-pi, pi]^n`` (computed, not assumed).
+
+    A full grid for small ``n``; beyond :data:`JACOBIAN_MAX_POINTS` grid points, that many
+    seeded uniform samples (an estimate from below), skipping samples where the
+    Jacobian does not exist (orientation-representation singularities).
+    """
+    if grid**model.n <= JACOBIAN_MAX_POINTS:
+        axes = [np.linspace(-math.pi, math.pi, grid)] * model.n
+        qs = np.array(np.meshgrid(*axes)).reshape(model.n, -1).T
+    else:
+        qs = np.random.default_rng(0).uniform(-math.pi, math.pi, (JACOBIAN_MAX_POINTS, model.n))
     best = 0.0
-    for q in np.array(np.meshgrid(*axes)).reshape(model.n, -1).T:
-        best = max(best, float(np.linalg.norm(model.jacobian(q), 2)))
+    for q in qs:
+        try:
+            best = max(best, float(np.linalg.norm(model.jacobian(q), 2)))
+        except np.linalg.LinAlgError:
+            continue
     return best
 
 

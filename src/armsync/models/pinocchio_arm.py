@@ -52,7 +52,7 @@ IK_MAX_STEP = 0.3
 
 def robots_dir() -> Path:
     """Folder of the URDFs shipped by the ``example-robot-data`` package."""
-    import cmeel  # type: ignore[import-not-found]  # ships with example-robot-data's deps
+    import cmeel  # ships with example-robot-data's dependencies
 
     return Path(cmeel.__path__[0]).parent / "cmeel.prefix" / "share" / "example-robot-data" \
         / "robots"
@@ -208,11 +208,13 @@ class PinocchioArm:
             fid = model.getFrameId(self.frame)
         except ValueError:  # a joint and a body share the name: take the body
             fid = model.getFrameId(self.frame, pin.FrameType.BODY)
-        for name, value in (("_model", model), ("_data", model.createData()), ("_fid", fid),
-                            ("_F", np.diag(_per_joint(self.joint_friction, n,
-                                                      "joint_friction"))),
-                            ("_armature", _per_joint(self.armature, n, "armature")),
-                            ("_R_ref", matrix_from_zyx(ref)), ("_seed", seed)):
+        derived: dict[str, Any] = {
+            "_model": model, "_data": model.createData(), "_fid": fid,
+            "_F": np.diag(_per_joint(self.joint_friction, n, "joint_friction")),
+            "_armature": _per_joint(self.armature, n, "armature"),
+            "_R_ref": matrix_from_zyx(ref), "_seed": seed,
+        }
+        for name, value in derived.items():
             object.__setattr__(self, name, value)
 
     @property
