@@ -62,11 +62,13 @@ def test_planar_pinocchio_arm_matches_planar2(tmp_path: Path) -> None:
     arm = PinocchioArm(str(path), "tip", coordinates="planar-xy", base_gravity=(0, -9.81, 0),
                        joint_friction=list(p.joint_friction()))
     for q, dq in states(1, 2):
-        for name in ("fk", "jacobian", "mass_matrix", "gravity"):
+        for name in ("fk", "jacobian", "mass_matrix", "gravity"):  # measured <= 3e-13
             assert np.allclose(getattr(arm, name)(q), getattr(p, name)(q), rtol=0,
-                               atol=CROSS_CHECK_TOL * 100), name
-        assert np.allclose(arm.jacobian_dot(q, dq), p.jacobian_dot(q, dq), atol=1e-12)
-        assert np.allclose(arm.coriolis_matrix(q, dq), p.coriolis_matrix(q, dq), atol=1e-9)
+                               atol=CROSS_CHECK_TOL), name
+        assert np.allclose(arm.jacobian_dot(q, dq), p.jacobian_dot(q, dq), rtol=0,
+                           atol=CROSS_CHECK_TOL)
+        assert np.allclose(arm.coriolis_matrix(q, dq), p.coriolis_matrix(q, dq), rtol=0,
+                           atol=CROSS_CHECK_TOL)
         assert np.allclose(arm.friction_matrix(q), p.friction_matrix(q))
 
 
