@@ -34,6 +34,7 @@ SAMPLE_GRID_TOL = 1e-9
 SYMMETRY_RTOL = 1e-12
 
 Mode = Literal["continuous", "sampled"]
+Backend = Literal["auto", "numba", "numpy"]
 FrictionModel = Literal["model", "zero"]
 FollowerLaw = Literal["paper", "virtual-ff", "oracle-ff"]
 #: The follower laws: the paper's (28), and two named feed-forward options (issue 3).
@@ -203,6 +204,9 @@ class SimSettings:
     divergence_bound : float
         A run stops as ``"diverged"`` when any state component exceeds this in
         magnitude (or becomes non-finite).
+    backend : {"auto", "numba", "numpy"}
+        Implementation of the hot path: ``"auto"`` compiles two-link scenarios with
+        numba and uses numpy otherwise; both compute the same equations.
     """
 
     mode: Mode = "continuous"
@@ -214,8 +218,12 @@ class SimSettings:
     plant_substeps: int = 2
     singular_threshold: float = 1e-3
     divergence_bound: float = 1e6
+    backend: Backend = "auto"
 
     def __post_init__(self) -> None:
+        if self.backend not in ("auto", "numba", "numpy"):
+            raise ValueError(f"simulation.backend: expected 'auto', 'numba' or 'numpy', "
+                             f"got {self.backend!r}")
         if self.mode not in ("continuous", "sampled"):
             raise ValueError(f"simulation.mode: expected 'continuous' or 'sampled', "
                              f"got {self.mode!r}")

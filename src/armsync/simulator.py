@@ -26,7 +26,7 @@ from __future__ import annotations
 import platform
 import time
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -37,7 +37,7 @@ from armsync.control.leader import leader_torque
 from armsync.control.virtual import VirtualOutput, virtual_manipulator
 from armsync.models.base import ArmModel, Array
 from armsync.opspace import joint_acceleration
-from armsync.result import ArmName, Failure, Result, Status, empty_signals
+from armsync.result import SIGNALS, ArmName, Failure, Result, Status, empty_signals
 
 
 class LoopEval(NamedTuple):
@@ -116,23 +116,6 @@ def _arms(sc: Scenario) -> tuple[tuple[ArmName, ArmModel, int], ...]:
             ("follower", sc.follower, 4 * n))
 
 
-def _check_state(sc: Scenario, t: float, y: Array) -> Failure | None:
-    """The first failure at state ``y``, if any (sampled mode and final checks)."""
-    n = sc.leader.n
-    for arm, model, off in _arms(sc):
-        block = y[off:off + 2 * n]  # (q, dq) of an arm, (q_v, z) of the virtual one
-        if not np.all(np.isfinite(block)):
-            return Failure(arm, t, "non-finite state")
-        if np.max(np.abs(block)) > sc.simulation.divergence_bound:
-            return Failure(arm, t, f"state beyond the divergence bound "
-                                   f"{sc.simulation.divergence_bound:g}")
-        measure = model.singularity_measure(y[off:off + n])
-        if measure < sc.simulation.singular_threshold:
-            return Failure(arm, t, f"singular configuration: singularity measure "
-                                   f"{measure:.3g} < {sc.simulation.singular_threshold:g}")
-    return None
-
-
 def _status_of(failure: Failure | None) -> Status:
     if failure is None:
         return "ok"
@@ -173,6 +156,31 @@ def _events(sc: Scenario) -> list[Callable[[float, Array], float]]:
     return events
 
 
+def _rhs_for(sc: Scenario, compiled: Any, phase: int) -> Callable[[float, Array], Array]:
+    """The right-hand side on one path segment: compiled kernel or numpy."""
+    if compiled is not None:
+        kern, PL, PF, PC = compiled
+
+        def fun(t: float, y: Array) -> Array:
+            return kern.rhs(t, y, phase, PL, PF, PC)
+    else:
+        def fun(t: float, y: Array) -> Array:
+            return closed_loop_rhs(sc, t, y, phase)
+    return fun
+
+
+def _compiled_loop(sc: Scenario) -> Any:
+    """The numba kernels and packed parameters when the backend resolves to numba."""
+    from armsync.controller import resolve_backend
+
+    if resolve_backend(sc, sc.simulation.backend) != "numba":
+        return None
+    from armsync.fast import planar2_kernels as K
+    from armsync.fast.pack import pack_follower, pack_leader, pack_plant
+
+    return K, pack_leader(sc), pack_follower(sc), pack_plant(sc)
+
+
 def _continuous(sc: Scenario, signals: dict[str, Array]) -> tuple[int, Failure | None]:
     """Integrate the continuous loop; returns the number of samples filled and the failure."""
     st = sc.simulation
@@ -182,21 +190,29 @@ def _continuous(sc: Scenario, signals: dict[str, Array]) -> tuple[int, Failure |
     y = initial_state(sc)
     events = _events(sc)
     filled = 0
+    compiled = _compiled_loop(sc)
     for a, b in zip(edges[:-1], edges[1:], strict=True):
         phase = sc.path.phase_at(0.5 * (a + b))
         lo = filled
         hi = int(np.searchsorted(grid, b, side="right"))
         t_eval = np.union1d(grid[lo:hi], [b])
-        sol = solve_ivp(lambda t, yy, ph=phase: closed_loop_rhs(sc, t, yy, ph), (a, b), y,
-                        method=st.method, t_eval=t_eval, rtol=st.rtol, atol=st.atol,
-                        events=events)
+        sol = solve_ivp(_rhs_for(sc, compiled, phase), (a, b), y, method=st.method,
+                        t_eval=t_eval, rtol=st.rtol, atol=st.atol, events=events)
         # sol.t holds the grid points reached (up to an event) and possibly b off-grid
         n_new = min(int(np.searchsorted(sol.t, grid[hi - 1], side="right")) if hi > lo else 0,
                     hi - lo)
-        for j in range(n_new):
-            k = lo + j
-            yk = sol.y[:, j]
-            _record(sc, signals, k, yk, evaluate_loop(sc, float(grid[k]), yk))
+        if compiled is not None:
+            kern, PL, PF, _ = compiled
+            rows = np.empty((n_new, 38))
+            for j in range(n_new):
+                kern.signals_at(float(grid[lo + j]), sol.y[:, j], PL, PF, rows[j])
+            for i, name in enumerate(SIGNALS):
+                signals[name][lo:lo + n_new] = rows[:, 2 * i:2 * i + 2]
+        else:
+            for j in range(n_new):
+                k = lo + j
+                yk = sol.y[:, j]
+                _record(sc, signals, k, yk, evaluate_loop(sc, float(grid[k]), yk))
         filled = lo + n_new
         if sol.status == 1:  # a terminal event fired
             t_ev = next(float(te[0]) for te in sol.t_events if te.size)
@@ -245,32 +261,103 @@ def _plant_rhs(sc: Scenario, w: Array, tau_m: Array, tau: Array) -> Array:
                            dq, joint_acceleration(sc.follower, q, dq, tau)])
 
 
+def _check_block(sc: Scenario, arm: ArmName, model: ArmModel, t: float, block: Array
+                 ) -> Failure | None:
+    """Failure of one arm's block ``(q, dq)`` (``(q_v, z)`` for the virtual one), if any."""
+    n = sc.leader.n
+    if not np.all(np.isfinite(block)):
+        return Failure(arm, t, "non-finite state")
+    if np.max(np.abs(block)) > sc.simulation.divergence_bound:
+        return Failure(arm, t, f"state beyond the divergence bound "
+                               f"{sc.simulation.divergence_bound:g}")
+    measure = model.singularity_measure(block[:n])
+    if measure < sc.simulation.singular_threshold:
+        return Failure(arm, t, f"singular configuration: singularity measure "
+                               f"{measure:.3g} < {sc.simulation.singular_threshold:g}")
+    return None
+
+
 def _sampled(sc: Scenario, signals: dict[str, Array]) -> tuple[int, Failure | None]:
-    """Sampled-data loop; returns the number of samples filled and the failure."""
+    """Sampled-data loop driving :class:`~armsync.controller.SyncController`.
+
+    Returns the number of samples filled and the failure, if any.
+    """
+    from armsync.controller import SyncController, resolve_backend
+
+    if resolve_backend(sc, sc.simulation.backend) == "numba":
+        return _sampled_compiled(sc, signals)
     st = sc.simulation
     n = sc.leader.n
-    dt = st.dt
-    h = dt / st.plant_substeps
     grid = sample_times(sc)
     y = initial_state(sc)
+    ctrl = SyncController(sc, "numpy")
+    w = np.concatenate([y[0:2 * n], y[4 * n:6 * n]])
     for k, t in enumerate(grid):
-        failure = _check_state(sc, float(t), y)
+        t = float(t)
+        q_m, dq_m, q, dq = w[0:n], w[n:2 * n], w[2 * n:3 * n], w[3 * n:4 * n]
+        failure = (_check_block(sc, "leader", sc.leader, t, w[0:2 * n])
+                   or _check_block(sc, "follower", sc.follower, t, w[2 * n:4 * n]))
         if failure is not None:
             return k, failure
-        ev = evaluate_loop(sc, float(t), y)
-        _record(sc, signals, k, y, ev)
+        x_d, dx_d, ddx_d = sc.path(t)
+        tau_m = leader_torque(sc.leader, sc.leader_control, q_m, dq_m, x_d, dx_d, ddx_d)
+        dx_m = sc.leader.jacobian(q_m) @ dq_m
+        tau = ctrl._step(t, q_m, q, dq, dx_m).copy()
+        failure = _check_block(sc, "virtual", sc.leader, t,
+                               np.concatenate([ctrl.q_v, ctrl.z]))
+        if failure is not None:
+            return k, failure
+        last = ctrl.last
+        row = {"x_d": x_d, "dx_d": dx_d, "x_m": last["x_m"], "dx_m": dx_m,
+               "x_v": last["x_v"], "dx_v": last["dx_v"], "x": last["x"], "dx": last["dx"],
+               "e_v": last["e_v"], "z": last["z"], "e": last["e"], "s": last["s"],
+               "q_m": q_m, "dq_m": dq_m, "q_v": ctrl.q_v, "q": q, "dq": dq,
+               "tau_m": tau_m, "tau": tau}
+        for name, value in row.items():
+            signals[name][k] = value
         if k == grid.size - 1:
             break
-        w = np.concatenate([y[0:2 * n], y[4 * n:6 * n]])
+        h = (float(grid[k + 1]) - t) / st.plant_substeps
         for _ in range(st.plant_substeps):  # RK4 with the torques held (ZOH)
-            k1 = _plant_rhs(sc, w, ev.tau_m, ev.follower.tau)
-            k2 = _plant_rhs(sc, w + 0.5 * h * k1, ev.tau_m, ev.follower.tau)
-            k3 = _plant_rhs(sc, w + 0.5 * h * k2, ev.tau_m, ev.follower.tau)
-            k4 = _plant_rhs(sc, w + h * k3, ev.tau_m, ev.follower.tau)
+            k1 = _plant_rhs(sc, w, tau_m, tau)
+            k2 = _plant_rhs(sc, w + 0.5 * h * k1, tau_m, tau)
+            k3 = _plant_rhs(sc, w + 0.5 * h * k2, tau_m, tau)
+            k4 = _plant_rhs(sc, w + h * k3, tau_m, tau)
             w = w + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        y_v = y[2 * n:4 * n] + dt * np.concatenate([ev.virtual.dq_v, ev.virtual.dz])  # (10)-(11)
-        y = np.concatenate([w[0:2 * n], y_v, w[2 * n:4 * n]])
     return grid.size, None
+
+
+_FAIL_REASONS = {1: "non-finite state", 2: "state beyond the divergence bound",
+                 3: "singular configuration: |sin q2| below the threshold"}
+_ARM_NAMES: tuple[ArmName, ...] = ("leader", "virtual", "follower")
+
+
+def _unpack_rows(rows: Array, signals: dict[str, Array], filled: int) -> None:
+    from armsync.result import SIGNALS
+
+    for i, name in enumerate(SIGNALS):
+        signals[name][:filled] = rows[:filled, 2 * i:2 * i + 2]
+
+
+def _sampled_compiled(sc: Scenario, signals: dict[str, Array]) -> tuple[int, Failure | None]:
+    """The same loop as :func:`_sampled`, compiled: numba kernels end to end."""
+    from armsync.controller import SyncController
+    from armsync.fast import planar2_kernels as K
+    from armsync.fast.pack import pack_leader, pack_plant
+
+    st = sc.simulation
+    grid = sample_times(sc)
+    y = initial_state(sc)
+    ctrl = SyncController(sc, "numba")  # its compiled step is what the loop calls
+    w = np.concatenate([y[0:4], y[8:12]])
+    rows = np.full((grid.size, 38), np.nan)
+    filled, code, arm = K.sampled_loop(pack_leader(sc), ctrl._PF, pack_plant(sc), ctrl._S, w,
+                                       grid, st.plant_substeps, st.singular_threshold,
+                                       st.divergence_bound, rows)
+    _unpack_rows(rows, signals, filled)
+    if code == 0:
+        return filled, None
+    return filled, Failure(_ARM_NAMES[arm], float(grid[filled]), _FAIL_REASONS[code])
 
 
 def simulate(sc: Scenario) -> Result:

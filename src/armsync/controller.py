@@ -1,0 +1,164 @@
+"""The embeddable synchronization controller: virtual manipulator + follower law.
+
+:class:`SyncController` holds the virtual manipulator's state ``(q_v, z)`` and evaluates
+Eq. (8), (10), (11), (19) and (21)-(28) of [1]_ once per sample:
+
+.. code-block:: python
+
+    ctrl = SyncController(armsync.load_scenario("paper"))
+    tau = ctrl.step(t, q_m_measured, q, dq)    # joint torques for the follower
+
+Between two calls the virtual state is advanced by forward Euler of (10)-(11) over the
+actual time difference of the two calls (so sampling jitter is handled). The torque
+array returned is owned by the controller and overwritten by the next call; copy it to
+keep it. For two-link arms the step is one compiled (numba) call on preallocated
+arrays, with no allocation; other arms use the numpy implementation of the same laws.
+The sampled-data simulator drives this same object (or, for two-link arms, the same
+compiled step inside its compiled loop). The ``oracle-ff`` law needs the true leader
+velocity, which a real controller does not have; :meth:`step` rejects it.
+
+References
+----------
+.. [1] E. Kyrkjebø and K. Y. Pettersen, "Operational space synchronization of two
+   robot manipulators through a virtual velocity estimate", Proc. 46th IEEE CDC, 2007.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from armsync.config import Scenario
+from armsync.control.follower import follower_torque
+from armsync.control.virtual import virtual_manipulator
+from armsync.models.base import Array
+
+Backend = Literal["auto", "numba", "numpy"]
+
+#: Names of the diagnostics of the last step, in the order of :attr:`SyncController.last`.
+DIAGNOSTICS = ("tau", "x_m", "x_v", "dx_v", "e_v", "z", "x", "dx", "e", "s")
+
+
+def numba_available() -> bool:
+    """Whether numba imports (the compiled backend is optional)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return False
+    return True
+
+
+def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "numpy"]:
+    """``"auto"``: numba for two-link scenarios when numba imports, numpy otherwise."""
+    from armsync.models.planar2 import Planar2
+
+    two_link = isinstance(sc.leader, Planar2) and isinstance(sc.follower, Planar2)
+    if backend == "numba" and not two_link:
+        raise ValueError("simulation.backend: 'numba' covers two-link (Planar2) arms only")
+    if backend == "numpy" or not two_link or not numba_available():
+        return "numpy"
+    return "numba"
+
+
+class SyncController:
+    """Virtual manipulator and follower law with their state, for a real control loop.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies the leader's kinematics, the follower's model and all gains.
+    backend : {"auto", "numba", "numpy"}
+        Implementation of the step (same equations).
+    """
+
+    def __init__(self, scenario: Scenario, backend: Backend = "auto") -> None:
+        self.scenario = scenario
+        self.backend = resolve_backend(scenario, backend)
+        n = scenario.leader.n
+        self.n = n
+        self._diag = np.zeros(2 * n * len(DIAGNOSTICS))
+        self._tau = self._diag[:n]  # a view: written in place by every step
+        if self.backend == "numba":
+            from armsync.fast import planar2_kernels as K
+            from armsync.fast.pack import pack_follower
+
+            self._K = K
+            self._PF = pack_follower(scenario)
+            self._S = np.zeros(K.S_SIZE)
+        self.reset()
+
+    # -- state -----------------------------------------------------------------------
+    def reset(self, q_v: Array | None = None, z: Array | None = None) -> None:
+        """Restart from ``q_v`` (default: IK of the scenario's ``x_v(0)``) and ``z``."""
+        sc = self.scenario
+        qv = (sc.leader.inverse_kinematics(np.asarray(sc.initial.x_v)) if q_v is None
+              else np.asarray(q_v, dtype=float))
+        zz = np.asarray(sc.initial.z if z is None else z, dtype=float)
+        if self.backend == "numba":
+            S, K = self._S, self._K
+            S[:] = 0.0
+            S[K.S_QV:K.S_QV + 2] = qv
+            S[K.S_Z:K.S_Z + 2] = zz
+        else:
+            self._q_v: Array = qv.copy()
+            self._z: Array = zz.copy()
+            self._dq_v: Array = np.zeros(self.n)
+            self._dz: Array = np.zeros(self.n)
+            self._t_last: float | None = None
+
+    @property
+    def q_v(self) -> Array:
+        """The virtual manipulator's joint positions (a copy)."""
+        if self.backend == "numba":
+            return self._S[self._K.S_QV:self._K.S_QV + 2].copy()
+        return self._q_v.copy()
+
+    @property
+    def z(self) -> Array:
+        """The integral state ``z`` of Eq. (11) (a copy)."""
+        if self.backend == "numba":
+            return self._S[self._K.S_Z:self._K.S_Z + 2].copy()
+        return self._z.copy()
+
+    @property
+    def last(self) -> dict[str, Array]:
+        """Diagnostics of the last step by :data:`DIAGNOSTICS` name (views)."""
+        n = self.n
+        return {name: self._diag[i * n:(i + 1) * n] for i, name in enumerate(DIAGNOSTICS)}
+
+    # -- the step -------------------------------------------------------------------
+    def step(self, t: float, q_m: Array, q: Array, dq: Array) -> Array:
+        """Joint torques for the follower at time ``t`` from the measured positions.
+
+        ``q_m``: leader joint positions (the only leader measurement); ``q``, ``dq``:
+        follower joint positions and velocities.
+        """
+        if self.scenario.follower_control.law == "oracle-ff":
+            raise ValueError("follower_control.law: 'oracle-ff' needs the true leader velocity; "
+                             "it exists for simulation diagnosis only")
+        return self._step(t, q_m, q, dq, None)
+
+    def _step(self, t: float, q_m: Array, q: Array, dq: Array, dx_m: Array | None) -> Array:
+        """:meth:`step`, with the true ``dx_m`` for the simulator's ``oracle-ff`` runs."""
+        if self.backend == "numba":
+            d0, d1 = (0.0, 0.0) if dx_m is None else (float(dx_m[0]), float(dx_m[1]))
+            self._K.controller_step(self._PF, self._S, t, q_m[0], q_m[1], q[0], q[1], dq[0],
+                                    dq[1], d0, d1, self._diag)
+            return self._tau
+        sc = self.scenario
+        if self._t_last is not None:  # forward Euler of (10)-(11) since the last call
+            h = t - self._t_last
+            self._q_v = self._q_v + h * self._dq_v
+            self._z = self._z + h * self._dz
+        x_m = sc.leader.fk(q_m)
+        vm = virtual_manipulator(sc.leader, sc.virtual, self._q_v, self._z, x_m)
+        law = sc.follower_control.law
+        v_ff = None if law == "paper" else vm.dx_v if law == "virtual-ff" else dx_m
+        fo = follower_torque(sc.follower, sc.follower_control, sc.virtual, q, dq, vm.x_v,
+                             vm.dx_v, vm.e_v, self._z, v_ff)
+        self._dq_v, self._dz, self._t_last = vm.dq_v, vm.dz, t
+        for i, value in enumerate((fo.tau, x_m, vm.x_v, vm.dx_v, vm.e_v, self._z, fo.x, fo.dx,
+                                   fo.e, fo.s)):
+            self._diag[i * self.n:(i + 1) * self.n] = value
+        return self._tau

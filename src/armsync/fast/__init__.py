@@ -1,0 +1,1 @@
+"""Compiled (numba) hot path for the closed-form two-link arm."""
