@@ -34,7 +34,7 @@ SAMPLE_GRID_TOL = 1e-9
 SYMMETRY_RTOL = 1e-12
 
 Mode = Literal["continuous", "sampled"]
-Backend = Literal["auto", "numba", "numpy"]
+Backend = Literal["auto", "numba", "fused", "numpy"]
 FrictionModel = Literal["model", "zero"]
 FollowerLaw = Literal["paper", "virtual-ff", "oracle-ff"]
 #: The follower laws: the paper's (28), and two named feed-forward options (issue 3).
@@ -204,9 +204,11 @@ class SimSettings:
     divergence_bound : float
         A run stops as ``"diverged"`` when any state component exceeds this in
         magnitude (or becomes non-finite).
-    backend : {"auto", "numba", "numpy"}
+    backend : {"auto", "numba", "fused", "numpy"}
         Implementation of the hot path: ``"auto"`` compiles two-link scenarios with
-        numba and uses numpy otherwise; both compute the same equations.
+        numba (``"numba"``), runs 6-DOF pose-zyx URDF pairs with the fewest Pinocchio
+        calls plus one compiled call for the laws (``"fused"``, sampled mode), and uses
+        numpy otherwise; all compute the same equations.
     """
 
     mode: Mode = "continuous"
@@ -221,9 +223,9 @@ class SimSettings:
     backend: Backend = "auto"
 
     def __post_init__(self) -> None:
-        if self.backend not in ("auto", "numba", "numpy"):
-            raise ValueError(f"simulation.backend: expected 'auto', 'numba' or 'numpy', "
-                             f"got {self.backend!r}")
+        if self.backend not in ("auto", "numba", "fused", "numpy"):
+            raise ValueError(f"simulation.backend: expected 'auto', 'numba', 'fused' or "
+                             f"'numpy', got {self.backend!r}")
         if self.mode not in ("continuous", "sampled"):
             raise ValueError(f"simulation.mode: expected 'continuous' or 'sampled', "
                              f"got {self.mode!r}")

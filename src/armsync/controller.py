@@ -34,7 +34,7 @@ from armsync.control.follower import follower_torque
 from armsync.control.virtual import virtual_manipulator
 from armsync.models.base import Array
 
-Backend = Literal["auto", "numba", "numpy"]
+Backend = Literal["auto", "numba", "fused", "numpy"]
 
 #: Names of the diagnostics of the last step, in the order of :attr:`SyncController.last`.
 DIAGNOSTICS = ("tau", "x_m", "x_v", "dx_v", "e_v", "z", "x", "dx", "e", "s")
@@ -49,16 +49,31 @@ def numba_available() -> bool:
     return True
 
 
-def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "numpy"]:
-    """``"auto"``: numba for two-link scenarios when numba imports, numpy otherwise."""
+def _pose_pair(sc: Scenario) -> bool:
+    arms = (sc.leader, sc.follower)
+    return all(type(a).__name__ == "PinocchioArm" and getattr(a, "coordinates", "") == "pose-zyx"
+               for a in arms)
+
+
+def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused", "numpy"]:
+    """The implementation a scenario gets.
+
+    ``"auto"``: ``"numba"`` (everything compiled) for two-link scenarios, ``"fused"``
+    (fewest Pinocchio calls + one compiled call for the laws) for 6-DOF ``pose-zyx``
+    URDF pairs, ``"numpy"`` otherwise or without numba.
+    """
     from armsync.models.planar2 import Planar2
 
     two_link = isinstance(sc.leader, Planar2) and isinstance(sc.follower, Planar2)
     if backend == "numba" and not two_link:
         raise ValueError("simulation.backend: 'numba' covers two-link (Planar2) arms only")
-    if backend == "numpy" or not two_link or not numba_available():
+    if backend == "fused" and not _pose_pair(sc):
+        raise ValueError("simulation.backend: 'fused' covers 6-DOF pose-zyx URDF arms only")
+    if backend == "numpy" or not numba_available():
         return "numpy"
-    return "numba"
+    if two_link:
+        return "numba"
+    return "fused" if _pose_pair(sc) else "numpy"
 
 
 class SyncController:
@@ -86,6 +101,24 @@ class SyncController:
             self._K = K
             self._PF = pack_follower(scenario)
             self._S = np.zeros(K.S_SIZE)
+        elif self.backend == "fused":
+            from armsync.fast import pose_kernels
+
+            self._P = pose_kernels
+            fc, lead, fol = scenario.follower_control, scenario.leader, scenario.follower
+            G = np.zeros((8, 6, 6))
+            G[0], G[1] = scenario.virtual.L1, scenario.virtual.L2
+            G[2], G[3], G[4] = fc.K_p, fc.K_d, fc.Lambda
+            G[5] = fol.friction_matrix(np.zeros(6))
+            G[6] = np.diag(fol.armature_vector)  # type: ignore[attr-defined]
+            G[7, :3, :3] = lead.reference_rotation  # type: ignore[attr-defined]
+            G[7, 3:, 3:] = fol.reference_rotation  # type: ignore[attr-defined]
+            self._G = G
+            self._flags = np.array([1.0 if fc.friction_model == "model" else 0.0,
+                                    {"paper": 0.0, "virtual-ff": 1.0, "oracle-ff": 2.0}[fc.law]])
+            self._out = np.zeros((10, 6))
+            self._zero6 = np.zeros(6)
+            self._S6 = np.zeros(pose_kernels.S6_SIZE)
         self.reset()
 
     # -- state -----------------------------------------------------------------------
@@ -100,6 +133,9 @@ class SyncController:
             S[:] = 0.0
             S[K.S_QV:K.S_QV + 2] = qv
             S[K.S_Z:K.S_Z + 2] = zz
+        elif self.backend == "fused":
+            self._S6[:] = 0.0
+            self._S6[0:6], self._S6[6:12] = qv, zz
         else:
             self._q_v: Array = qv.copy()
             self._z: Array = zz.copy()
@@ -112,6 +148,8 @@ class SyncController:
         """The virtual manipulator's joint positions (a copy)."""
         if self.backend == "numba":
             return self._S[self._K.S_QV:self._K.S_QV + 2].copy()
+        if self.backend == "fused":
+            return self._S6[0:6].copy()
         return self._q_v.copy()
 
     @property
@@ -119,6 +157,8 @@ class SyncController:
         """The integral state ``z`` of Eq. (11) (a copy)."""
         if self.backend == "numba":
             return self._S[self._K.S_Z:self._K.S_Z + 2].copy()
+        if self.backend == "fused":
+            return self._S6[6:12].copy()
         return self._z.copy()
 
     @property
@@ -139,6 +179,20 @@ class SyncController:
                              "it exists for simulation diagnosis only")
         return self._step(t, q_m, q, dq, None)
 
+    def _step_fused(self, t: float, q_m: Array, q: Array, dq: Array, dx_m: Array | None
+                    ) -> Array:
+        S = self._S6
+        if S[25] > 0.5:  # forward Euler of (10)-(11) since the last call
+            S[0:12] += (t - S[24]) * S[12:24]
+        lead, fol = self.scenario.leader, self.scenario.follower
+        H_m = lead.raw_placement(q_m)  # type: ignore[attr-defined]
+        H_v, J6_v = lead.raw_placement_jacobian(S[0:6])  # type: ignore[attr-defined]
+        H, J6, dJ6, M, C, g = fol.raw_terms(q, dq)  # type: ignore[attr-defined]
+        self._P.controller_step6(H_m, H_v, J6_v, H, J6, dJ6, M, C, g, S, t, dq, self._G,
+                                 self._flags, self._zero6 if dx_m is None else dx_m,
+                                 self._out, self._diag)
+        return self._tau
+
     def _step(self, t: float, q_m: Array, q: Array, dq: Array, dx_m: Array | None) -> Array:
         """:meth:`step`, with the true ``dx_m`` for the simulator's ``oracle-ff`` runs."""
         if self.backend == "numba":
@@ -146,6 +200,8 @@ class SyncController:
             self._K.controller_step(self._PF, self._S, t, q_m[0], q_m[1], q[0], q[1], dq[0],
                                     dq[1], d0, d1, self._diag)
             return self._tau
+        if self.backend == "fused":
+            return self._step_fused(t, q_m, q, dq, dx_m)
         sc = self.scenario
         if self._t_last is not None:  # forward Euler of (10)-(11) since the last call
             h = t - self._t_last

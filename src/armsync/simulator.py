@@ -284,13 +284,14 @@ def _sampled(sc: Scenario, signals: dict[str, Array]) -> tuple[int, Failure | No
     """
     from armsync.controller import SyncController, resolve_backend
 
-    if resolve_backend(sc, sc.simulation.backend) == "numba":
+    backend = resolve_backend(sc, sc.simulation.backend)
+    if backend == "numba":
         return _sampled_compiled(sc, signals)
     st = sc.simulation
     n = sc.leader.n
     grid = sample_times(sc)
     y = initial_state(sc)
-    ctrl = SyncController(sc, "numpy")
+    ctrl = SyncController(sc, backend)
     w = np.concatenate([y[0:2 * n], y[4 * n:6 * n]])
     for k, t in enumerate(grid):
         t = float(t)

@@ -307,6 +307,45 @@ class PinocchioArm:
         rows = [0, 1] if self.coordinates == "planar-xy" else [0, 1, 5]
         return float(np.linalg.svd(J6[rows], compute_uv=False)[-1])
 
+    # -- fused evaluation for the compiled controller step -------------------------------
+    def raw_placement_jacobian(self, q: Array) -> tuple[Array, Array]:
+        """Frame placement (4x4) and geometric Jacobian (LOCAL_WORLD_ALIGNED), 2 calls."""
+        J6 = pin.computeFrameJacobian(self._model, self._data, q, self._fid,
+                                      pin.LOCAL_WORLD_ALIGNED)
+        return self._data.oMf[self._fid].homogeneous, J6
+
+    def raw_placement(self, q: Array) -> Array:
+        """Frame placement (4x4) only."""
+        pin.forwardKinematics(self._model, self._data, q)
+        return pin.updateFramePlacement(self._model, self._data, self._fid).homogeneous
+
+    def raw_terms(self, q: Array, dq: Array) -> tuple[Array, ...]:
+        """``(H, J6, dJ6, M, C, g)`` from Pinocchio in the fewest calls (no armature in M).
+
+        One pass of ``computeJointJacobiansTimeVariation`` gives the kinematics, the
+        joint Jacobians and their time variation; ``crba``, ``computeCoriolisMatrix`` and
+        ``computeGeneralizedGravity`` give the dynamics.
+        """
+        m, d, f = self._model, self._data, self._fid
+        pin.computeJointJacobiansTimeVariation(m, d, q, dq)
+        H = pin.updateFramePlacement(m, d, f).homogeneous
+        J6 = pin.getFrameJacobian(m, d, f, pin.LOCAL_WORLD_ALIGNED)
+        dJ6 = pin.getFrameJacobianTimeVariation(m, d, f, pin.LOCAL_WORLD_ALIGNED)
+        M = pin.crba(m, d, q)
+        C = pin.computeCoriolisMatrix(m, d, q, dq)
+        g = pin.computeGeneralizedGravity(m, d, q)
+        return H, J6, dJ6, M, C, g
+
+    @property
+    def armature_vector(self) -> Array:
+        """The diagonal armature added to ``crba``."""
+        return self._armature
+
+    @property
+    def reference_rotation(self) -> Array:
+        """``R_ref`` of the pose coordinates."""
+        return self._R_ref
+
     # -- inverse kinematics ------------------------------------------------------
     def inverse_kinematics(self, x: Array, q0: Array | None = None) -> Array:  # noqa: D417
         """Newton's method on the analytical Jacobian from ``q0`` (default ``q_seed``).

@@ -1,0 +1,113 @@
+"""armsync benchmark: one table. Run: ``./dev python bench/run.py`` (nothing is asserted).
+
+Rows: control-step time (two-link compiled, 6-DOF Pinocchio), wall time of the paper
+scenario (continuous, 1 kHz sampled) after warm-up, the one-time compile/load cost, the
+straightforward numpy + scipy baseline of ``bench/baseline_numpy.py`` on the same
+scenario with the speed-up, and simulations per second for a batch on all cores.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+import baseline_numpy  # noqa: E402
+
+import armsync  # noqa: E402
+from armsync.controller import SyncController  # noqa: E402
+from armsync.simulator import initial_state, split_state  # noqa: E402
+
+STEPS = 20_000
+BATCH = 64
+
+
+def step_times(name: str) -> tuple[float, float, str]:
+    sc = armsync.load_scenario(name)
+    ctrl = SyncController(sc)
+    q_m, _, _, _, q, _ = split_state(initial_state(sc), sc.leader.n)
+    dq = np.full(sc.leader.n, 0.01)
+    for k in range(500):
+        ctrl.step(k * 1e-3, q_m, q, dq)
+    samples = np.empty(STEPS)
+    for k in range(STEPS):
+        t0 = time.perf_counter_ns()
+        ctrl.step(1.0 + k * 1e-3, q_m, q, dq)
+        samples[k] = time.perf_counter_ns() - t0
+    return float(np.median(samples)) / 1e3, float(np.percentile(samples, 99)) / 1e3, ctrl.backend
+
+
+def wall(fn, repeats: int = 3) -> float:  # type: ignore[no-untyped-def]
+    return min(_once(fn) for _ in range(repeats))
+
+
+def _once(fn) -> float:  # type: ignore[no-untyped-def]
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def _variant(k: float) -> float:
+    sc = armsync.load_scenario("paper")
+    sc = dataclasses.replace(sc, virtual=dataclasses.replace(sc.virtual, L1=k, L2=k),
+                             simulation=dataclasses.replace(sc.simulation, mode="sampled"))
+    return armsync.simulate(sc).metrics()["errors"]["estimate"]["position"]["rms"]
+
+
+def main() -> None:
+    paper = armsync.load_scenario("paper")
+    sampled = dataclasses.replace(paper, simulation=dataclasses.replace(paper.simulation,
+                                                                        mode="sampled"))
+    t0 = time.perf_counter()
+    armsync.simulate(dataclasses.replace(sampled, simulation=dataclasses.replace(
+        sampled.simulation, t_end=0.01)))
+    armsync.simulate(dataclasses.replace(paper, simulation=dataclasses.replace(
+        paper.simulation, t_end=0.01)))
+    first = time.perf_counter() - t0
+    rows: list[tuple[str, str]] = []
+    for name in ("paper", "ur5-to-ur10"):
+        med, p99, backend = step_times(name)
+        rows.append((f"control step, {name} ({backend}): median / p99",
+                     f"{med:.2f} / {p99:.2f} us"))
+    rows.append(("first simulate() in a process (numba compile or cache load)", f"{first:.2f} s"))
+    t_cont = wall(lambda: armsync.simulate(paper))
+    t_samp = wall(lambda: armsync.simulate(sampled))
+    rows.append(("paper, continuous (Radau 1e-10), armsync", f"{t_cont:.3f} s"))
+    rows.append(("paper, 1 kHz sampled, armsync", f"{t_samp:.3f} s"))
+    b_cont = _once(baseline_numpy.continuous)
+    b_samp = _once(baseline_numpy.sampled)
+    rows.append(("paper, continuous, numpy+scipy baseline", f"{b_cont:.2f} s"))
+    rows.append(("paper, 1 kHz sampled, numpy+scipy baseline", f"{b_samp:.2f} s"))
+    rows.append(("speed-up continuous / sampled",
+                 f"{b_cont / t_cont:.0f}x / {b_samp / t_samp:.0f}x"))
+    _, ref = baseline_numpy.sampled()
+    res = armsync.simulate(sampled)
+    gap = float(np.max(np.abs(ref[:, 8:10] - res["q"])))
+    rows.append(("baseline vs armsync, sampled follower q (max abs diff)", f"{gap:.1e} rad"))
+    workers = os.cpu_count() or 1
+    ks = list(np.linspace(0.5, 5.0, BATCH))
+    with ProcessPoolExecutor(workers) as pool:
+        list(pool.map(_variant, ks[:workers]))  # warm the workers (imports, compile cache)
+        t0 = time.perf_counter()
+        list(pool.map(_variant, ks))
+        dt = time.perf_counter() - t0
+    rows.append((f"batch of {BATCH} sampled paper variants, {workers} processes",
+                 f"{BATCH / dt:.1f} sims/s"))
+    width = max(len(r[0]) for r in rows)
+    print(f"{'measurement':{width}s}  value")
+    print("-" * (width + 20))
+    for label, value in rows:
+        print(f"{label:{width}s}  {value}")
+    print(f"\n(median of {STEPS} steps; walls are the best of 3 after warm-up; "
+          f"machine: {os.cpu_count()} cores, python {sys.version.split()[0]})")
+
+
+if __name__ == "__main__":
+    main()
