@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -72,11 +74,22 @@ def main() -> None:
         paper.simulation, t_end=0.01)))
     first = time.perf_counter() - t0
     rows: list[tuple[str, str]] = []
+    with tempfile.TemporaryDirectory() as cache:  # a cold numba cache: the real compile cost
+        code = ("import time, dataclasses, armsync; t = time.perf_counter(); "
+                "sc = armsync.load_scenario('paper'); "
+                "s = dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation, "
+                "t_end=0.01)); armsync.simulate(s); armsync.simulate(dataclasses.replace(s, "
+                "simulation=dataclasses.replace(s.simulation, mode='sampled'))); "
+                "print(time.perf_counter() - t)")
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        cold = float(subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                                    capture_output=True, text=True).stdout.strip())
+    rows.append(("one-time compile, cold numba cache (two-link kernels)", f"{cold:.2f} s"))
     for name in ("paper", "ur5-to-ur10"):
         med, p99, backend = step_times(name)
         rows.append((f"control step, {name} ({backend}): median / p99",
                      f"{med:.2f} / {p99:.2f} us"))
-    rows.append(("first simulate() in a process (numba compile or cache load)", f"{first:.2f} s"))
+    rows.append(("first simulate() in a process, warm cache (load)", f"{first:.2f} s"))
     t_cont = wall(lambda: armsync.simulate(paper))
     t_samp = wall(lambda: armsync.simulate(sampled))
     rows.append(("paper, continuous (Radau 1e-10), armsync", f"{t_cont:.3f} s"))
