@@ -19,6 +19,7 @@ from typing import Literal
 
 import numpy as np
 
+from armsync.hardware import ActuatorSettings, PlantSettings, SensorSettings
 from armsync.models.base import ArmModel, Array
 from armsync.path import TrapezoidalPath
 
@@ -270,12 +271,37 @@ class Scenario:
     follower_control: FollowerGains
     initial: InitialState
     simulation: SimSettings = field(default_factory=SimSettings)
+    plant: PlantSettings = field(default_factory=PlantSettings)
+    sensors: SensorSettings = field(default_factory=SensorSettings)
+    actuators: ActuatorSettings = field(default_factory=ActuatorSettings)
     description: str = ""
+
+    @property
+    def realistic(self) -> bool:
+        """Whether a non-ODE plant, non-ideal sensors or actuator limits are configured."""
+        return self.plant.backend != "ode" or not self.sensors.ideal or not self.actuators.ideal
 
     def __post_init__(self) -> None:
         if not self.name:
             raise ValueError("name: must be a non-empty string")
         n = self.leader.n
+        if self.realistic and self.simulation.mode == "continuous":
+            raise ValueError("simulation.mode: 'continuous' is the faithful ODE loop; a MuJoCo "
+                             "plant, sensors or actuator limits need mode = 'sampled'")
+        if self.plant.backend == "mujoco":
+            if type(self.leader).__name__ != "Planar2" or type(self.follower).__name__ != \
+                    "Planar2":
+                raise ValueError("plant.backend: 'mujoco' is generated for two-link arms only")
+            ratio = self.simulation.dt / self.plant.timestep
+            if abs(ratio - round(ratio)) > 1e-9 * ratio:
+                raise ValueError(f"plant.timestep: {self.plant.timestep} s must divide the "
+                                 f"controller period {self.simulation.dt} s")
+        if self.sensors.jitter_s >= self.simulation.dt:
+            raise ValueError("sensors.jitter_s: must be smaller than the controller period")
+        for name in ("torque_limit", "torque_rate_limit"):
+            size = np.atleast_1d(np.asarray(getattr(self.actuators, name))).size
+            if size not in (1, n):
+                raise ValueError(f"actuators.{name}: expected one number or {n}")
         if self.follower.n != n:
             raise ValueError(f"follower: has {self.follower.n} joints, the leader {n}")
         for field_name in ("x_start", "x_end"):

@@ -14,17 +14,22 @@ from armsync.result import SIGNALS, Result
 from armsync.scenario import to_toml
 
 
+def _names(result: Result) -> list[str]:
+    """SIGNALS first, then any extra signals of the run (measured values, commands)."""
+    return [*SIGNALS, *[k for k in result.signals if k not in SIGNALS]]
+
+
 def timeseries_columns(result: Result) -> list[str]:
     """CSV column names: ``t`` then ``<signal>_<component>`` (components from 1)."""
     cols = ["t"]
-    for name in SIGNALS:
+    for name in _names(result):
         cols += [f"{name}_{i + 1}" for i in range(result[name].shape[1])]
     return cols
 
 
 def timeseries_csv(result: Result) -> str:
     """The time series as CSV text, one row per controller sample."""
-    data = np.column_stack([result.t] + [result[name] for name in SIGNALS])
+    data = np.column_stack([result.t] + [result[name] for name in _names(result)])
     buf = io.StringIO()
     np.savetxt(buf, data, delimiter=",", header=",".join(timeseries_columns(result)),
                comments="", fmt="%.12g")

@@ -47,6 +47,7 @@ class Result:
     failure: Failure | None
     wall_time_s: float
     versions: dict[str, str] = field(default_factory=dict)
+    hardware: dict[str, Any] = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> Array:
         """The signal called ``name``."""
@@ -76,7 +77,7 @@ class Result:
         """The first ``n_samples`` samples of this result (used when a run stops early)."""
         return Result(self.scenario, self.t[:n_samples],
                       {k: v[:n_samples] for k, v in self.signals.items()},
-                      self.status, self.failure, self.wall_time_s, self.versions)
+                      self.status, self.failure, self.wall_time_s, self.versions, self.hardware)
 
 
 def empty_signals(n_samples: int, n: int) -> dict[str, Array]:

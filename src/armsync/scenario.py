@@ -24,6 +24,7 @@ from armsync.config import (
     SimSettings,
     VirtualGains,
 )
+from armsync.hardware import ActuatorSettings, PlantSettings, SensorSettings
 from armsync.models.planar2 import Planar2
 from armsync.path import TrapezoidalPath
 
@@ -45,6 +46,7 @@ _TABLES: dict[str, type] = {
     "leader": Planar2, "follower": Planar2, "path": TrapezoidalPath,
     "leader_control": LeaderGains, "virtual": VirtualGains,
     "follower_control": FollowerGains, "initial": InitialState, "simulation": SimSettings,
+    "plant": PlantSettings, "sensors": SensorSettings, "actuators": ActuatorSettings,
 }
 #: Fields of the config classes that are derived, not set from files.
 _HIDDEN = {"coeffs", "n"}

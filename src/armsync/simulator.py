@@ -285,6 +285,8 @@ def _sampled(sc: Scenario, signals: dict[str, Array]) -> tuple[int, Failure | No
     from armsync.controller import SyncController, resolve_backend
 
     backend = resolve_backend(sc, sc.simulation.backend)
+    if sc.realistic:
+        return _sampled_hardware(sc, signals)
     if backend == "numba":
         return _sampled_compiled(sc, signals)
     st = sc.simulation
@@ -328,6 +330,100 @@ def _sampled(sc: Scenario, signals: dict[str, Array]) -> tuple[int, Failure | No
     return grid.size, None
 
 
+#: Extra signals of runs with hardware effects (measured values and commands).
+HARDWARE_SIGNALS = ("q_m_meas", "dq_m_meas", "q_meas", "dq_meas", "tau_m_cmd", "tau_cmd")
+
+
+def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
+                      hardware: dict[str, Any] | None = None) -> tuple[int, Failure | None]:
+    """The sampled-data loop with a plant backend, sensors and actuators in between.
+
+    Per controller sample ``t_k``: both arms' sensors sample the true state; each
+    controller reads the newest sample that has arrived (delay, drops); the leader
+    tracker and :class:`~armsync.controller.SyncController` compute commands at the
+    (jittered) update time; the actuators saturate and rate-limit them; the plants are
+    advanced to ``t_{k+1}``, with the previous torques held until the jittered update.
+    With an ODE plant and ideal sensors and actuators this is the standard loop exactly.
+    """
+    from armsync.controller import SyncController
+    from armsync.hardware import Actuator, JointSensor
+    from armsync.plants import PlantInstability, make_plant
+
+    st, hw = sc.simulation, sc.plant
+    n = sc.leader.n
+    grid = sample_times(sc)
+    y = initial_state(sc)
+    rng = np.random.default_rng(sc.sensors.seed)
+    plants = {arm: make_plant(model, y[off:off + n], y[off + n:off + 2 * n], backend=hw.backend,
+                              timestep=hw.timestep, integrator=hw.integrator,
+                              substeps=st.plant_substeps, name=arm)
+              for arm, model, off in (("leader", sc.leader, 0), ("follower", sc.follower, 4 * n))}
+    sensors = {arm: JointSensor(sc.sensors, n, rng) for arm in plants}
+    acts = {arm: Actuator(sc.actuators, n) for arm in plants}
+    ctrl = SyncController(sc)
+    for name in HARDWARE_SIGNALS:
+        signals.setdefault(name, np.full((grid.size, n), np.nan))
+    held: dict[str, Array] = {arm: np.zeros(n) for arm in plants}
+    filled, failure = grid.size, None
+    for k, t in enumerate(grid):
+        t = float(t)
+        pm, pf = plants["leader"], plants["follower"]
+        failure = (_check_block(sc, "leader", sc.leader, t, np.concatenate([pm.q, pm.dq]))
+                   or _check_block(sc, "follower", sc.follower, t, np.concatenate([pf.q, pf.dq])))
+        if failure is not None:
+            filled = k
+            break
+        for arm, plant in plants.items():
+            sensors[arm].sample(t, plant.q, plant.dq)
+        meas_m, meas_f = sensors["leader"].read(t), sensors["follower"].read(t)
+        if meas_m is None or meas_f is None:  # before the first sample arrives: as at rest
+            meas_m = meas_m or (sensors["leader"].quantize(y[0:n]), np.zeros(n))
+            meas_f = meas_f or (sensors["follower"].quantize(y[4 * n:5 * n]), np.zeros(n))
+        t_u = t + (rng.uniform(0.0, sc.sensors.jitter_s) if sc.sensors.jitter_s else 0.0)
+        x_d, dx_d, ddx_d = sc.path(t_u)
+        tau_m_cmd = leader_torque(sc.leader, sc.leader_control, meas_m[0], meas_m[1], x_d, dx_d,
+                                  ddx_d)
+        dx_m = sc.leader.jacobian(pm.q) @ pm.dq  # true: only the oracle-ff law uses it
+        tau_cmd = ctrl._step(t_u, meas_m[0], meas_f[0], meas_f[1], dx_m).copy()
+        failure = _check_block(sc, "virtual", sc.leader, t, np.concatenate([ctrl.q_v, ctrl.z]))
+        if failure is not None:
+            filled = k
+            break
+        h = (float(grid[k + 1]) - t) if k < grid.size - 1 else st.dt
+        applied = {"leader": acts["leader"].apply(tau_m_cmd, h),
+                   "follower": acts["follower"].apply(tau_cmd, h)}
+        last = ctrl.last
+        row = {"x_d": x_d, "dx_d": dx_d, "x_m": sc.leader.fk(pm.q), "dx_m": dx_m,
+               "x_v": last["x_v"], "dx_v": last["dx_v"], "x": sc.follower.fk(pf.q),
+               "dx": sc.follower.jacobian(pf.q) @ pf.dq, "e_v": last["e_v"], "z": last["z"],
+               "e": last["e"], "s": last["s"], "q_m": pm.q, "dq_m": pm.dq, "q_v": ctrl.q_v,
+               "q": pf.q, "dq": pf.dq, "tau_m": applied["leader"], "tau": applied["follower"],
+               "q_m_meas": meas_m[0], "dq_m_meas": meas_m[1], "q_meas": meas_f[0],
+               "dq_meas": meas_f[1], "tau_m_cmd": tau_m_cmd, "tau_cmd": tau_cmd}
+        for name, value in row.items():
+            signals[name][k] = value
+        if k == grid.size - 1:
+            break
+        lag = t_u - t
+        try:
+            for arm, plant in plants.items():
+                if lag > 0:
+                    plant.step(held[arm], lag)
+                plant.step(applied[arm], h - lag)
+                held[arm] = applied[arm]
+        except PlantInstability as exc:
+            filled, failure = k + 1, Failure(exc.args[0].split(" on the ")[-1].split()[0]
+                                             if " on the " in exc.args[0] else "follower",
+                                             float(grid[k + 1]), str(exc))
+            break
+    if hardware is not None:
+        hardware.update({
+            "saturated_fraction": {arm: a.saturated / max(a.updates, 1) for arm, a in acts.items()},
+            "dropped_fraction": {arm: s.dropped / max(s.samples, 1) for arm, s in sensors.items()},
+        })
+    return filled, failure
+
+
 _FAIL_REASONS = {1: "non-finite state", 2: "state beyond the divergence bound",
                  3: "singular configuration: |sin q2| below the threshold"}
 _ARM_NAMES: tuple[ArmName, ...] = ("leader", "virtual", "follower")
@@ -366,12 +462,15 @@ def simulate(sc: Scenario) -> Result:
     n_samples = sc.simulation.n_samples
     signals = empty_signals(n_samples, sc.leader.n)
     start = time.perf_counter()
+    hardware: dict[str, Any] = {}
     with np.errstate(all="ignore"):
         if sc.simulation.mode == "continuous":
             filled, failure = _continuous(sc, signals)
+        elif sc.realistic:
+            filled, failure = _sampled_hardware(sc, signals, hardware)
         else:
             filled, failure = _sampled(sc, signals)
     wall = time.perf_counter() - start
     result = Result(sc, sample_times(sc), signals, _status_of(failure), failure, wall,
-                    _versions())
+                    _versions(), hardware)
     return result.truncated(filled) if filled < n_samples else result

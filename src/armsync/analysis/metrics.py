@@ -14,7 +14,10 @@ Definitions (all norms Euclidean over the error vector at one sample):
 * ``settling_time_s``: the earliest sample time from which ``|x - x_m|`` stays strictly
   below 1 cm (1 mm) to the last sample; ``null`` if the last sample is not below;
 * ``max_abs_joint_torque_Nm``: the largest ``|tau_i|`` per joint over all samples;
-* ``t_end_s``: the time the simulation reached (the failure time for a stopped run).
+* ``t_end_s``: the time the simulation reached (the failure time for a stopped run);
+* ``hardware`` (only for runs with a MuJoCo plant, sensors or actuator limits): the
+  fraction of control updates in which an actuator limit changed the command, and the
+  fraction of sensor samples dropped, per arm.
 """
 
 from __future__ import annotations
@@ -105,6 +108,7 @@ def compute_metrics(result: Result) -> dict[str, Any]:
             "follower": _max_abs(result["tau"]),
         },
         "wall_time_s": float(result.wall_time_s),
+        **({"hardware": result.hardware} if result.hardware else {}),
     }
 
 

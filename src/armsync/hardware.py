@@ -1,0 +1,207 @@
+"""What real hardware puts between the arms and the controllers: plants, sensors, actuators.
+
+Settings are frozen dataclasses (scenario tables ``[plant]``, ``[sensors]``,
+``[actuators]``); the runtime objects (:class:`JointSensor`, :class:`Actuator`) hold
+their own state and random stream, seeded from the scenario.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from armsync.models.base import Array
+
+PlantBackend = Literal["ode", "mujoco"]
+VelocitySource = Literal["ideal", "difference"]
+
+
+def _nonneg(value: Any, name: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) \
+            or value < 0:
+        raise ValueError(f"{name}: must be a finite number >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class PlantSettings:
+    """Which physics integrates the arms in sampled mode.
+
+    ``"ode"``: the model's own joint-space ODE (Eq. (1)), RK4 with
+    ``simulation.plant_substeps`` steps per sample. ``"mujoco"``: MuJoCo, with a model
+    generated from the same arm description, stepped at ``timestep`` with ``integrator``.
+    """
+
+    backend: PlantBackend = "ode"
+    timestep: float = 5e-4
+    integrator: Literal["RK4", "Euler", "implicit", "implicitfast"] = "RK4"
+
+    def __post_init__(self) -> None:
+        if self.backend not in ("ode", "mujoco"):
+            raise ValueError(f"plant.backend: expected 'ode' or 'mujoco', got {self.backend!r}")
+        _nonneg(self.timestep, "plant.timestep")
+        if self.timestep == 0:
+            raise ValueError("plant.timestep: must be > 0")
+        if self.integrator not in ("RK4", "Euler", "implicit", "implicitfast"):
+            raise ValueError(f"plant.integrator: unknown MuJoCo integrator {self.integrator!r}")
+
+
+@dataclass(frozen=True)
+class SensorSettings:
+    """Joint-position sensors of both arms (the only measurements the controllers get).
+
+    Parameters
+    ----------
+    counts_per_rev : int
+        Encoder resolution; 0 means ideal (no quantization).
+    noise_std : float
+        Additive Gaussian noise on each measured joint position [rad].
+    drop_probability : float
+        Probability that a sample is lost; the controllers then hold the last one.
+    delay_s : float
+        Constant transport delay of every sample [s].
+    jitter_s : float
+        Late start of each control update, uniform in ``[0, jitter_s]`` [s]: the new
+        torque reaches the plant that much after the nominal instant.
+    velocity : {"ideal", "difference"}
+        Source of the joint velocities the controllers use (follower's ``dq`` and the
+        leader tracker's own): the true ones, or the backward difference of successive
+        measured positions over their time difference, low-pass filtered at
+        ``velocity_filter_hz`` (first order; 0 = unfiltered).
+    seed : int
+        Seed of the sensors' random stream (noise, drops, jitter).
+    """
+
+    counts_per_rev: int = 0
+    noise_std: float = 0.0
+    drop_probability: float = 0.0
+    delay_s: float = 0.0
+    jitter_s: float = 0.0
+    velocity: VelocitySource = "ideal"
+    velocity_filter_hz: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.counts_per_rev, bool) or not isinstance(self.counts_per_rev, int) \
+                or self.counts_per_rev < 0:
+            raise ValueError(f"sensors.counts_per_rev: expected an integer >= 0, "
+                             f"got {self.counts_per_rev!r}")
+        for name in ("noise_std", "delay_s", "jitter_s", "velocity_filter_hz"):
+            _nonneg(getattr(self, name), f"sensors.{name}")
+        _nonneg(self.drop_probability, "sensors.drop_probability")
+        if self.drop_probability >= 1.0:
+            raise ValueError("sensors.drop_probability: must be < 1")
+        if self.velocity not in ("ideal", "difference"):
+            raise ValueError(f"sensors.velocity: expected 'ideal' or 'difference', "
+                             f"got {self.velocity!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"sensors.seed: expected an integer >= 0, got {self.seed!r}")
+
+    @property
+    def ideal(self) -> bool:
+        """No effect at all: the controllers see the true state."""
+        return (self.counts_per_rev == 0 and self.noise_std == 0 and self.drop_probability == 0
+                and self.delay_s == 0 and self.jitter_s == 0 and self.velocity == "ideal")
+
+
+@dataclass(frozen=True)
+class ActuatorSettings:
+    """Torque saturation and torque-rate limit per joint, for both arms (same drives).
+
+    ``torque_limit`` [N m] and ``torque_rate_limit`` [N m/s]: a number for every joint, a
+    list per joint, or 0 for none.
+    """
+
+    torque_limit: Any = 0.0
+    torque_rate_limit: Any = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("torque_limit", "torque_rate_limit"):
+            arr = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
+            if arr.ndim != 1 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+                raise ValueError(f"actuators.{name}: expected numbers >= 0 (0 = no limit)")
+
+    @property
+    def ideal(self) -> bool:
+        """No limit configured."""
+        return not (np.any(np.asarray(self.torque_limit, dtype=float) > 0)
+                    or np.any(np.asarray(self.torque_rate_limit, dtype=float) > 0))
+
+
+class JointSensor:
+    """Encoders (+ velocity estimate) of one arm: quantize, add noise, drop, delay."""
+
+    def __init__(self, settings: SensorSettings, n: int, rng: np.random.Generator) -> None:
+        self.s = settings
+        self.rng = rng
+        self.n = n
+        self.step = 2.0 * math.pi / settings.counts_per_rev if settings.counts_per_rev else 0.0
+        self.buffer: deque[tuple[float, Array, Array]] = deque()
+        self.latest: tuple[float, Array, Array] | None = None
+        self.samples = 0
+        self.dropped = 0
+        self._last_raw: tuple[float, Array] | None = None
+        self._dq_filt = np.zeros(n)
+
+    def quantize(self, q: Array) -> Array:
+        """Encoder reading: the nearest multiple of ``2 pi / counts_per_rev``."""
+        return np.round(q / self.step) * self.step if self.step else q.copy()
+
+    def sample(self, t: float, q: Array, dq: Array) -> None:
+        """Take the sample of the true ``(q, dq)`` at ``t`` (it arrives ``delay_s`` later)."""
+        self.samples += 1
+        q_meas = self.quantize(q)
+        if self.s.noise_std:
+            q_meas = q_meas + self.rng.normal(0.0, self.s.noise_std, self.n)
+        if self.s.drop_probability and self.rng.random() < self.s.drop_probability:
+            self.dropped += 1
+            return
+        if self.s.velocity == "ideal":
+            dq_meas = dq.copy()
+        elif self._last_raw is None:  # first sample: no difference yet, start at rest
+            self._last_raw = (t, q_meas)
+            dq_meas = self._dq_filt.copy()
+        else:
+            h = t - self._last_raw[0]
+            dq_raw = (q_meas - self._last_raw[1]) / h  # backward difference
+            self._last_raw = (t, q_meas)
+            fc = self.s.velocity_filter_hz
+            alpha = 1.0 - math.exp(-2.0 * math.pi * fc * h) if fc > 0 else 1.0
+            self._dq_filt = self._dq_filt + alpha * (dq_raw - self._dq_filt)  # 1st-order LP
+            dq_meas = self._dq_filt.copy()
+        self.buffer.append((t, q_meas, dq_meas))
+
+    def read(self, t: float) -> tuple[Array, Array] | None:
+        """The newest sample that has arrived by ``t`` (``None`` before the first)."""
+        while self.buffer and self.buffer[0][0] + self.s.delay_s <= t + 1e-12:
+            self.latest = self.buffer.popleft()
+        return None if self.latest is None else (self.latest[1], self.latest[2])
+
+
+class Actuator:
+    """Saturation and rate limit of one arm's drives; counts saturated updates."""
+
+    def __init__(self, settings: ActuatorSettings, n: int) -> None:
+        lim = np.broadcast_to(np.asarray(settings.torque_limit, dtype=float), (n,))
+        rate = np.broadcast_to(np.asarray(settings.torque_rate_limit, dtype=float), (n,))
+        self.limit = np.where(lim > 0, lim, np.inf)
+        self.rate = np.where(rate > 0, rate, np.inf)
+        self.prev: Array | None = None
+        self.updates = 0
+        self.saturated = 0
+
+    def apply(self, tau_cmd: Array, h: float) -> Array:
+        """Torque the plant receives for the command ``tau_cmd`` held over ``h`` seconds."""
+        tau = tau_cmd.copy()
+        if self.prev is not None:
+            step = self.rate * h
+            tau = self.prev + np.clip(tau - self.prev, -step, step)
+        tau = np.clip(tau, -self.limit, self.limit)
+        self.updates += 1
+        if not np.allclose(tau, tau_cmd, rtol=0, atol=1e-12):
+            self.saturated += 1
+        self.prev = tau
+        return tau

@@ -1,0 +1,165 @@
+"""Plant backends for the sampled-data loop: the model's own ODE, or MuJoCo.
+
+Both integrate one arm with a held joint torque. The MuJoCo model is generated from the
+same arm description; MuJoCo's armature is diagonal only, so for the two-link arm the
+rotor terms ``I_m2`` of ``M11`` and the coupling ``k_r2 I_m2`` of ``M12`` cannot be
+represented exactly: the generated model keeps ``I_m2`` on link 1 (as a rigid inertia)
+and ``k_r^2 I_m`` as armature, and loses only the coupling ``k_r2 I_m2 = 0.1 kg m^2``
+(docs/realistic.md shows its size). MuJoCo resets the state silently on instability, so
+:class:`MujocoPlant` checks its warnings after every step and raises instead.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol
+
+import numpy as np
+
+from armsync.models.base import ArmModel, Array
+from armsync.models.planar2 import Planar2
+from armsync.opspace import joint_acceleration
+
+
+class PlantInstability(RuntimeError):
+    """The physics engine reported an instability (the message says which)."""
+
+
+class Plant(Protocol):
+    """One arm's physics: joint state, advanced with a held torque."""
+
+    @property
+    def q(self) -> Array:
+        """Joint positions."""
+        ...
+
+    @property
+    def dq(self) -> Array:
+        """Joint velocities."""
+        ...
+
+    def step(self, tau: Array, h: float) -> None:
+        """Advance by ``h`` seconds with the joint torque ``tau`` held."""
+        ...
+
+
+class OdePlant:
+    """RK4 on Eq. (1) of ``model`` with ``substeps`` steps per call."""
+
+    def __init__(self, model: ArmModel, q: Array, dq: Array, substeps: int) -> None:
+        self.model, self.substeps = model, substeps
+        self._q, self._dq = q.copy(), dq.copy()
+
+    @property
+    def q(self) -> Array:
+        """Joint positions."""
+        return self._q
+
+    @property
+    def dq(self) -> Array:
+        """Joint velocities."""
+        return self._dq
+
+    def _f(self, q: Array, dq: Array, tau: Array) -> tuple[Array, Array]:
+        return dq, joint_acceleration(self.model, q, dq, tau)
+
+    def step(self, tau: Array, h: float) -> None:
+        """Classical RK4, ``substeps`` steps of ``h / substeps``."""
+        dt = h / self.substeps
+        q, dq = self._q, self._dq
+        for _ in range(self.substeps):
+            a1, b1 = self._f(q, dq, tau)
+            a2, b2 = self._f(q + 0.5 * dt * a1, dq + 0.5 * dt * b1, tau)
+            a3, b3 = self._f(q + 0.5 * dt * a2, dq + 0.5 * dt * b2, tau)
+            a4, b4 = self._f(q + dt * a3, dq + dt * b3, tau)
+            q = q + (dt / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            dq = dq + (dt / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        self._q, self._dq = q, dq
+
+
+def planar2_mjcf(p: Planar2, timestep: float, integrator: str) -> str:
+    """MJCF of the two-link arm: hinges about z, gravity along -y, damping = friction.
+
+    Link 1 and motor 2 (mass ``m_m2`` and rotor ``I_m2`` at ``a1``) form one rigid
+    inertia; the reflected rotor inertias ``k_r^2 I_m`` are the joints' armature.
+    """
+    m1 = p.m_l1 + p.m_m2
+    c1 = (p.m_l1 * p.l1 + p.m_m2 * p.a1) / m1
+    i1 = p.I_l1 + p.m_l1 * (p.l1 - c1) ** 2 + p.I_m2 + p.m_m2 * (p.a1 - c1) ** 2
+    f1, f2 = p.joint_friction()
+
+    def inertial(pos: float, mass: float, izz: float) -> str:
+        izz = max(izz, 1e-9)
+        return (f'<inertial pos="{pos!r} 0 0" mass="{mass!r}" '
+                f'diaginertia="{izz!r} {izz!r} {izz!r}"/>')
+
+    return (
+        f'<mujoco model="planar2"><option timestep="{timestep!r}" integrator="{integrator}" '
+        f'gravity="0 {-p.g0!r} 0"/><worldbody><body name="link1">'
+        f'<joint name="j1" type="hinge" axis="0 0 1" damping="{f1!r}" '
+        f'armature="{p.k_r1**2 * p.I_m1!r}"/>{inertial(c1, m1, i1)}'
+        f'<body name="link2" pos="{p.a1!r} 0 0"><joint name="j2" type="hinge" axis="0 0 1" '
+        f'damping="{f2!r}" armature="{p.k_r2**2 * p.I_m2!r}"/>'
+        f'{inertial(p.l2, p.m_l2, p.I_l2)}</body></body></worldbody>'
+        '<actuator><motor joint="j1"/><motor joint="j2"/></actuator></mujoco>')
+
+
+class MujocoPlant:
+    """A MuJoCo model of one arm, stepped at its own timestep with the torque held."""
+
+    def __init__(self, xml: str, q: Array, dq: Array, name: str) -> None:
+        import mujoco
+
+        self._mj = mujoco
+        self.name = name
+        self.model = mujoco.MjModel.from_xml_string(xml)
+        self.data = mujoco.MjData(self.model)
+        self.data.qpos[:] = q
+        self.data.qvel[:] = dq
+        mujoco.mj_forward(self.model, self.data)
+        self._warn = np.array(self.data.warning.number)
+
+    @property
+    def q(self) -> Array:
+        """Joint positions (a copy)."""
+        return np.array(self.data.qpos)
+
+    @property
+    def dq(self) -> Array:
+        """Joint velocities (a copy)."""
+        return np.array(self.data.qvel)
+
+    def mass_matrix(self) -> Array:
+        """MuJoCo's joint-space inertia at the current state (``mj_fullM``)."""
+        n = self.model.nv
+        M = np.zeros((n, n))
+        self._mj.mj_fullM(self.model, self.data, M)
+        return M
+
+    def step(self, tau: Array, h: float) -> None:
+        """``round(h / timestep)`` MuJoCo steps; raises :class:`PlantInstability` on warnings."""
+        steps = max(1, int(round(h / self.model.opt.timestep)))
+        self.data.ctrl[:] = tau
+        self._mj.mj_step(self.model, self.data, nstep=steps)
+        # warning counters accumulate over the substeps, so one check per call sees any
+        warn = np.array(self.data.warning.number)
+        if np.any(warn > self._warn):
+            names = sorted((v.value, k) for k, v in self._mj.mjtWarning.__members__.items())
+            hit = [k for v, k in names if v < warn.size and warn[v] > self._warn[v]]
+            raise PlantInstability(f"MuJoCo warning {', '.join(hit)} on the {self.name} "
+                                   "arm (MuJoCo would reset the state silently)")
+        if not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
+            raise PlantInstability(f"non-finite MuJoCo state on the {self.name} arm")
+
+
+def make_plant(model: ArmModel, q: Array, dq: Array, *, backend: str, timestep: float,
+               integrator: str, substeps: int, name: str) -> Plant:
+    """The plant of one arm for the configured backend."""
+    if backend == "ode":
+        return OdePlant(model, q, dq, substeps)
+    if not isinstance(model, Planar2):
+        raise ValueError("plant.backend: 'mujoco' is generated for two-link (Planar2) arms; "
+                         "URDF arms are not supported yet")
+    if not math.isfinite(timestep) or timestep <= 0:
+        raise ValueError("plant.timestep: must be > 0")
+    return MujocoPlant(planar2_mjcf(model, timestep, integrator), q, dq, name)
