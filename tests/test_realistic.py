@@ -188,3 +188,15 @@ def test_hardware_settings_are_validated(paper: Scenario) -> None:
         SensorSettings(counts_per_rev=-4)
     with pytest.raises(ValueError, match="actuators.torque_limit"):
         ActuatorSettings(torque_limit=-1.0)
+
+
+def test_sensor_rate_above_the_controller_rate(paper: Scenario) -> None:
+    """2 kHz sensors and a 0.5 ms delay: the controller at t_k sees the state of t_k - 0.5 ms."""
+    r = run_sensors(paper, rate_hz=2000.0, delay_s=0.0005, t_end=1.0)
+    true, meas = r["q_m"][:, 0], r["q_m_meas"][:, 0]
+    mid = 0.5 * (true[1:] + true[:-1])
+    step = np.abs(np.diff(true))
+    late = (step > 1e-6) & (r.t[1:] > 0.1)  # after the start-up (curvature)
+    assert np.max(np.abs(meas[1:] - mid)[late] / step[late]) < 0.05
+    with pytest.raises(ValueError, match="sensors.rate_hz"):
+        dataclasses.replace(with_sim(paper, mode="sampled"), sensors=SensorSettings(rate_hz=1500.0))

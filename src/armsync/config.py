@@ -288,16 +288,21 @@ class Scenario:
         if self.realistic and self.simulation.mode == "continuous":
             raise ValueError("simulation.mode: 'continuous' is the faithful ODE loop; a MuJoCo "
                              "plant, sensors or actuator limits need mode = 'sampled'")
+        fs = self.sensors.rate_hz or self.simulation.sample_rate_hz
+        over = fs / self.simulation.sample_rate_hz
+        if over < 1.0 or abs(over - round(over)) > 1e-9 * over:
+            raise ValueError(f"sensors.rate_hz: {fs} Hz must be an integer multiple of the "
+                             f"controller rate {self.simulation.sample_rate_hz} Hz")
         if self.plant.backend == "mujoco":
             if type(self.leader).__name__ != "Planar2" or type(self.follower).__name__ != \
                     "Planar2":
                 raise ValueError("plant.backend: 'mujoco' is generated for two-link arms only")
-            ratio = self.simulation.dt / self.plant.timestep
+            ratio = 1.0 / fs / self.plant.timestep
             if abs(ratio - round(ratio)) > 1e-9 * ratio:
                 raise ValueError(f"plant.timestep: {self.plant.timestep} s must divide the "
-                                 f"controller period {self.simulation.dt} s")
-        if self.sensors.jitter_s >= self.simulation.dt:
-            raise ValueError("sensors.jitter_s: must be smaller than the controller period")
+                                 f"sensor period {1.0 / fs} s")
+        if self.sensors.jitter_s >= 1.0 / fs:
+            raise ValueError("sensors.jitter_s: must be smaller than the sensor period")
         for name in ("torque_limit", "torque_rate_limit"):
             size = np.atleast_1d(np.asarray(getattr(self.actuators, name))).size
             if size not in (1, n):

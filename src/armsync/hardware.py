@@ -73,6 +73,9 @@ class SensorSettings:
         ``velocity_filter_hz`` (first order; 0 = unfiltered).
     seed : int
         Seed of the sensors' random stream (noise, drops, jitter).
+    rate_hz : float
+        Sampling rate of the sensors, an integer multiple of the controller rate
+        (``simulation.sample_rate_hz``); 0 means the controller rate.
     """
 
     counts_per_rev: int = 0
@@ -83,13 +86,14 @@ class SensorSettings:
     velocity: VelocitySource = "ideal"
     velocity_filter_hz: float = 0.0
     seed: int = 0
+    rate_hz: float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.counts_per_rev, bool) or not isinstance(self.counts_per_rev, int) \
                 or self.counts_per_rev < 0:
             raise ValueError(f"sensors.counts_per_rev: expected an integer >= 0, "
                              f"got {self.counts_per_rev!r}")
-        for name in ("noise_std", "delay_s", "jitter_s", "velocity_filter_hz"):
+        for name in ("noise_std", "delay_s", "jitter_s", "velocity_filter_hz", "rate_hz"):
             _nonneg(getattr(self, name), f"sensors.{name}")
         _nonneg(self.drop_probability, "sensors.drop_probability")
         if self.drop_probability >= 1.0:

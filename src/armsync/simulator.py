@@ -338,11 +338,13 @@ def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
                       hardware: dict[str, Any] | None = None) -> tuple[int, Failure | None]:
     """The sampled-data loop with a plant backend, sensors and actuators in between.
 
-    Per controller sample ``t_k``: both arms' sensors sample the true state; each
-    controller reads the newest sample that has arrived (delay, drops); the leader
-    tracker and :class:`~armsync.controller.SyncController` compute commands at the
-    (jittered) update time; the actuators saturate and rate-limit them; the plants are
-    advanced to ``t_{k+1}``, with the previous torques held until the jittered update.
+    Per controller sample ``t_k``: each controller reads the newest sensor sample that
+    has arrived (delay, drops); the leader tracker and
+    :class:`~armsync.controller.SyncController` compute commands at the (jittered)
+    update time; the actuators saturate and rate-limit them; the plants are advanced to
+    ``t_{k+1}`` in sensor periods (``sensors.rate_hz``, a multiple of the controller
+    rate), the sensors sampling the true state at the end of each, with the previous
+    torques held until the jittered update.
     With an ODE plant and ideal sensors and actuators this is the standard loop exactly.
     """
     from armsync.controller import SyncController
@@ -364,6 +366,9 @@ def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
     for name in HARDWARE_SIGNALS:
         signals.setdefault(name, np.full((grid.size, n), np.nan))
     held: dict[str, Array] = {arm: np.zeros(n) for arm in plants}
+    over = int(round((sc.sensors.rate_hz or st.sample_rate_hz) / st.sample_rate_hz))
+    for arm, plant in plants.items():  # the first samples, at t = 0
+        sensors[arm].sample(0.0, plant.q, plant.dq)
     filled, failure = grid.size, None
     for k, t in enumerate(grid):
         t = float(t)
@@ -373,8 +378,6 @@ def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
         if failure is not None:
             filled = k
             break
-        for arm, plant in plants.items():
-            sensors[arm].sample(t, plant.q, plant.dq)
         meas_m, meas_f = sensors["leader"].read(t), sensors["follower"].read(t)
         if meas_m is None or meas_f is None:  # before the first sample arrives: as at rest
             meas_m = meas_m or (sensors["leader"].quantize(y[0:n]), np.zeros(n))
@@ -405,12 +408,17 @@ def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
         if k == grid.size - 1:
             break
         lag = t_u - t
+        h_s = h / over  # sensor period; the jitter (< h_s) falls in its first chunk
         try:
-            for arm, plant in plants.items():
-                if lag > 0:
-                    plant.step(held[arm], lag)
-                plant.step(applied[arm], h - lag)
-                held[arm] = applied[arm]
+            for j in range(over):
+                for arm, plant in plants.items():
+                    if j == 0 and lag > 0:
+                        plant.step(held[arm], lag)
+                    plant.step(applied[arm], h_s - (lag if j == 0 else 0.0))
+                    held[arm] = applied[arm]
+                t_s = float(grid[k + 1]) if j == over - 1 else t + (j + 1) * h_s
+                for arm, plant in plants.items():
+                    sensors[arm].sample(t_s, plant.q, plant.dq)
         except PlantInstability as exc:
             filled, failure = k + 1, Failure(exc.args[0].split(" on the ")[-1].split()[0]
                                              if " on the " in exc.args[0] else "follower",
