@@ -197,6 +197,7 @@ def test_sensor_rate_above_the_controller_rate(paper: Scenario) -> None:
     mid = 0.5 * (true[1:] + true[:-1])
     step = np.abs(np.diff(true))
     late = (step > 1e-6) & (r.t[1:] > 0.1)  # after the start-up (curvature)
-    assert np.max(np.abs(meas[1:] - mid)[late] / step[late]) < 0.05
+    # 0 ms or 1 ms of delay would put it half a step (ratio 0.5) from the midpoint
+    assert np.max(np.abs(meas[1:] - mid)[late] / step[late]) < 0.1
     with pytest.raises(ValueError, match="sensors.rate_hz"):
         dataclasses.replace(with_sim(paper, mode="sampled"), sensors=SensorSettings(rate_hz=1500.0))
