@@ -36,8 +36,10 @@ def test_paper_scenario_has_the_papers_values() -> None:
 
 @pytest.mark.parametrize("name", armsync.scenario_names())
 def test_every_scenario_is_deterministic_and_finite(name: str) -> None:
-    for mode in ("continuous", "sampled"):
-        sc = with_sim(load_scenario(name), mode=mode, t_end=SHORT_T_END)
+    base = load_scenario(name)
+    modes = ("sampled",) if base.realistic else ("continuous", "sampled")  # hardware: sampled
+    for mode in modes:
+        sc = with_sim(base, mode=mode, t_end=SHORT_T_END)
         a, b = armsync.simulate(sc), armsync.simulate(sc)
         assert a.status == "ok" and a.t.size == 1001
         for key in a.signals:
