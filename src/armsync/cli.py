@@ -11,6 +11,7 @@ import dataclasses
 import json
 import os
 import sys
+import time
 from pathlib import Path
 
 from armsync.config import FOLLOWER_LAWS, Scenario
@@ -26,6 +27,8 @@ EXAMPLES = """examples:
   armsync run paper-torque-drive --follower virtual-ff --out out/ff
   armsync theory paper --out out/theory             # gain design, Lyapunov checks
   armsync sweep-gains paper --out out/sweep         # L1 = L2 = k I, k = 0.5 ... 20
+  armsync sweep paper-initial-conditions --out out/ics   # a built-in sweep, all cores
+  armsync sweep my_sweep.toml --out out/s --scheduler tcp://host:8786   # on Dask
   armsync scenarios                                 # list the built-in scenarios
   armsync scenarios --show paper > my_scenario.toml # a complete file to start from
 """
@@ -72,6 +75,18 @@ def _parser() -> argparse.ArgumentParser:
                     help="parallel processes (default: all cores)")
     sw.add_argument("--follower", choices=FOLLOWER_LAWS, help="override follower_control.law")
     sw.add_argument("--quiet", action="store_true", help="print nothing on success")
+    swp = sub.add_parser("sweep", help="run a sweep file (grid/list/random overrides x seeds), "
+                         "resumable", epilog=EXAMPLES,
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    swp.add_argument("sweep", help="sweep file, or a built-in sweep name")
+    swp.add_argument("--out", required=True, type=Path, help="output directory (resumable)")
+    swp.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                     help="local processes (default: all cores)")
+    swp.add_argument("--scheduler", metavar="ADDRESS",
+                     help="run on the Dask distributed scheduler at ADDRESS instead")
+    swp.add_argument("--keep-results", action="store_true",
+                     help="also keep every point's run files in OUT/runs/")
+    swp.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     sc = sub.add_parser("scenarios", help="list the built-in scenarios or print one",
                         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     sc.add_argument("--show", metavar="NAME", help="print the complete scenario file of NAME")
@@ -187,6 +202,23 @@ def _sweep_gains(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from armsync.sweep import builtin_sweep_path, builtin_sweeps, load_sweep, run_sweep, summary
+
+    path = Path(args.sweep)
+    if not path.is_file() and args.sweep in builtin_sweeps():
+        path = builtin_sweep_path(args.sweep)
+    sweep = load_sweep(path)
+    t0 = time.perf_counter()
+    rows = run_sweep(sweep, args.out, workers=args.workers, scheduler=args.scheduler,
+                     keep_results=args.keep_results, progress=not args.quiet)
+    if not args.quiet:
+        print(summary(rows))
+        print(f"  {len(rows)} points in {time.perf_counter() - t0:.1f} s; wrote "
+              f"{args.out}/results.parquet")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``armsync`` console script."""
     args = _parser().parse_args(argv)
@@ -197,6 +229,8 @@ def main(argv: list[str] | None = None) -> int:
             return _theory(args)
         if args.command == "sweep-gains":
             return _sweep_gains(args)
+        if args.command == "sweep":
+            return _sweep(args)
         if args.show:
             sys.stdout.write(builtin_text(args.show))
         else:

@@ -1,0 +1,394 @@
+"""Sweeps: many scenarios from one base, run on a process pool or a Dask cluster, resumable.
+
+A sweep file (TOML)::
+
+    name = "my-sweep"
+    base = "paper"                 # scenario name, or a path relative to the sweep file
+    seed = 2026                    # sweep seed: every random stream derives from it
+    seeds = 3                      # repetitions of every point, each with its own seed
+    [overrides]                    # applied to every point
+    "simulation.mode" = "sampled"
+    [grid]                         # cartesian product of the listed values
+    "virtual.L1" = [1.0, 2.0, 5.0]
+    [list]                         # zipped lists, all the same length
+    "initial.x_m" = [[0.7, 0.2], [0.6, 0.3]]
+    [random]                       # `count` draws per field from a stated distribution
+    count = 8
+    "sensors.noise_std" = {dist = "loguniform", low = 1e-5, high = 1e-3}
+
+Every key names a scenario field as ``table.field``; unknown fields and values of the
+wrong type are rejected before anything runs (each point's scenario is built and
+validated first; a point whose *value* is invalid for the scenario is recorded as
+failed). Point ``(i, rep)`` gets ``sensors.seed`` from
+``numpy.random.SeedSequence(seed, spawn_key=(i, rep))``, so the table does not depend
+on the number of workers or on the scheduler. Each outcome is written atomically to
+``DIR/points/`` as it finishes; a restarted sweep runs only the points not yet done.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import time
+import tomllib
+import traceback
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from armsync.atomic import write_text_atomic
+from armsync.scenario import _TABLES, ScenarioError, from_dict, resolve
+
+_SWEEP_KEYS = {"name", "description", "base", "seed", "seeds", "overrides", "grid", "list",
+               "random"}
+DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice", "integers")
+
+
+class SweepError(ValueError):
+    """An invalid sweep file; the message names the key."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Point:
+    """One run of a sweep: its index, repetition, overrides and derived seed."""
+
+    index: int
+    rep: int
+    overrides: dict[str, Any]
+    seed: int
+
+    @property
+    def key(self) -> str:
+        """File-name key of this point."""
+        return f"{self.index:05d}-{self.rep:03d}"
+
+
+@dataclasses.dataclass(frozen=True)
+class Sweep:
+    """A parsed, validated sweep: the base scenario table and its points."""
+
+    name: str
+    base_raw: dict[str, Any]
+    points: tuple[Point, ...]
+    digest: str
+
+
+def _set(raw: dict[str, Any], dotted: str, value: Any) -> None:
+    table, _, field = dotted.partition(".")
+    raw.setdefault(table, {})
+    raw[table] = {**raw[table], field: value}
+
+
+def _check_key(key: str, where: str) -> None:
+    table, dot, field = key.partition(".")
+    if not dot or table not in _TABLES or not field:
+        raise SweepError(f"{where}.{key}: not a scenario field (expected table.field with a "
+                         f"table among {', '.join(_TABLES)})")
+
+
+def _draw(spec: Any, key: str, count: int, rng: np.random.Generator) -> list[Any]:
+    if not isinstance(spec, dict) or spec.get("dist") not in DISTRIBUTIONS:
+        raise SweepError(f"random.{key}: expected a table with dist = one of "
+                         f"{', '.join(DISTRIBUTIONS)}")
+    dist = spec["dist"]
+    try:
+        if dist == "choice":
+            values = spec["values"]
+            return [values[int(i)] for i in rng.integers(0, len(values), count)]
+        if dist == "integers":
+            return [int(v) for v in rng.integers(spec["low"], spec["high"], count)]
+        low, high = np.asarray(spec.get("low", 0.0), float), np.asarray(spec.get("high", 1.0),
+                                                                        float)
+        if dist == "uniform":
+            arr = rng.uniform(low, high, (count, *low.shape))
+        elif dist == "loguniform":
+            arr = np.exp(rng.uniform(np.log(low), np.log(high), (count, *low.shape)))
+        else:
+            arr = rng.normal(np.asarray(spec["mean"], float), np.asarray(spec["std"], float),
+                             (count, *np.shape(spec["mean"])))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise SweepError(f"random.{key}: bad parameters for {dist!r}: {exc}") from None
+    return [v.tolist() if isinstance(v, np.ndarray) else float(v) for v in arr]
+
+
+def _combinations(doc: dict[str, Any], rng: np.random.Generator) -> list[dict[str, Any]]:
+    combos: list[dict[str, Any]] = [{}]
+    grid = doc.get("grid", {})
+    for key, values in grid.items():
+        _check_key(key, "grid")
+        if not isinstance(values, list) or not values:
+            raise SweepError(f"grid.{key}: expected a non-empty list of values")
+        combos = [{**c, key: v} for c in combos for v in values]
+    lists = doc.get("list", {})
+    if lists:
+        lengths = {len(v) if isinstance(v, list) else -1 for v in lists.values()}
+        if len(lengths) != 1 or -1 in lengths:
+            raise SweepError("list: every entry must be a list, all of the same length")
+        for key in lists:
+            _check_key(key, "list")
+        zipped = [dict(zip(lists, vals, strict=True)) for vals in zip(*lists.values(),
+                                                                      strict=True)]
+        combos = [{**c, **z} for c in combos for z in zipped]
+    rand = dict(doc.get("random", {}))
+    if rand:
+        count = rand.pop("count", None)
+        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+            raise SweepError("random.count: expected an integer >= 1")
+        draws = {}
+        for key, spec in rand.items():
+            _check_key(key, "random")
+            draws[key] = _draw(spec, key, count, rng)
+        combos = [{**c, **{k: v[i] for k, v in draws.items()}} for c in combos
+                  for i in range(count)]
+    return combos
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Parse and validate a sweep file; every point's scenario is built once here."""
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text("utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise SweepError(f"{path}: {exc}") from None
+    unknown = set(doc) - _SWEEP_KEYS
+    if unknown:
+        raise SweepError(f"{sorted(unknown)[0]}: unknown key; expected one of "
+                         f"{', '.join(sorted(_SWEEP_KEYS))}")
+    seed, seeds = doc.get("seed", 0), doc.get("seeds", 1)
+    for key, value in (("seed", seed), ("seeds", seeds)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < (1 if key == "seeds"
+                                                                             else 0):
+            raise SweepError(f"{key}: expected an integer >= {1 if key == 'seeds' else 0}")
+    base = doc.get("base")
+    if not isinstance(base, str):
+        raise SweepError("base: expected the name or path of a scenario")
+    base_ref = base if not base.endswith(".toml") else str((path.parent / base).resolve())
+    try:
+        base_raw = resolve(base_ref)
+    except ScenarioError as exc:
+        raise SweepError(f"base: {exc}") from None
+    for key, value in doc.get("overrides", {}).items():
+        _check_key(key, "overrides")
+        _set(base_raw, key, value)
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**31 - 1,)))
+    combos = _combinations(doc, rng)
+    points = []
+    for i, combo in enumerate(combos):
+        for rep in range(seeds):
+            s = int(np.random.SeedSequence(seed, spawn_key=(i, rep)).generate_state(1)[0])
+            points.append(Point(i, rep, combo, s))
+    for p in points:
+        if p.rep == 0:  # repetitions differ only in their seed
+            _validate_types(base_raw, p)
+    digest = hashlib.sha256(json.dumps([base_raw, [dataclasses.asdict(p) for p in points]],
+                                       sort_keys=True, default=str).encode()).hexdigest()[:16]
+    return Sweep(str(doc.get("name", path.stem)), base_raw, tuple(points), digest)
+
+
+def point_raw(base_raw: dict[str, Any], point: Point) -> dict[str, Any]:
+    """The scenario table of one point: the base, its overrides and its sensor seed."""
+    raw = json.loads(json.dumps(base_raw))
+    for key, value in point.overrides.items():
+        _set(raw, key, value)
+    _set(raw, "sensors.seed", point.seed)
+    raw["name"] = f"{raw.get('name', 'sweep')}-{point.key}"
+    return raw
+
+
+def _validate_types(base_raw: dict[str, Any], point: Point) -> None:
+    """Reject unknown fields and wrong types now; invalid values fail at run time."""
+    try:
+        from_dict(point_raw(base_raw, point))
+    except ScenarioError as exc:
+        msg = str(exc)
+        field = msg.split(":", 1)[0]
+        if "unknown key" in msg or "expected" in msg and any(
+                k.startswith(field) for k in point.overrides):
+            raise SweepError(f"point {point.key}: {msg}") from None
+
+
+def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _flatten(f"{prefix}.{k}" if prefix else k, v, out)
+    elif isinstance(value, list):
+        out[prefix] = json.dumps(value)
+    else:
+        out[prefix] = value
+
+
+def run_point(base_raw: dict[str, Any], point: Point, keep_dir: str | None = None
+              ) -> dict[str, Any]:
+    """Run one point; never raises: a failure is recorded with its error text."""
+    from armsync.simulator import simulate
+
+    start = time.perf_counter()
+    row: dict[str, Any] = {"point": point.index, "rep": point.rep, "seed": point.seed}
+    for key, value in point.overrides.items():
+        row[f"override.{key}"] = json.dumps(value)
+    try:
+        result = simulate(from_dict(point_raw(base_raw, point)))
+        metrics = result.metrics()
+        metrics.pop("wall_time_s", None)
+        metrics.pop("scenario", None)
+        flat: dict[str, Any] = {}
+        _flatten("", metrics, flat)
+        row.update(flat)
+        row["error"] = None
+        if keep_dir is not None:
+            result.save(Path(keep_dir) / point.key)
+    except Exception as exc:  # recorded, the sweep goes on
+        row["status"] = "failed"
+        row["error"] = f"{type(exc).__name__}: {exc}"
+        row["traceback"] = traceback.format_exc(limit=3)
+    row["wall_time_s"] = time.perf_counter() - start
+    return row
+
+
+def _pending(sweep: Sweep, out: Path) -> list[Point]:
+    done = {p.stem for p in (out / "points").glob("*.json")}
+    return [p for p in sweep.points if p.key not in done]
+
+
+def _iter_results(sweep: Sweep, todo: list[Point], workers: int, scheduler: str | None,
+                  keep: str | None) -> Iterator[dict[str, Any]]:
+    if scheduler:
+        from distributed import Client, as_completed
+
+        with Client(scheduler) as client:
+            futures = [client.submit(run_point, sweep.base_raw, p, keep, pure=False)
+                       for p in todo]
+            for fut in as_completed(futures):
+                yield fut.result()
+        return
+    if workers <= 1:
+        for p in todo:
+            yield run_point(sweep.base_raw, p, keep)
+        return
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import as_completed as cf_completed
+
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futs = [pool.submit(run_point, sweep.base_raw, p, keep) for p in todo]
+        for fut in cf_completed(futs):
+            yield fut.result()
+
+
+def run_sweep(sweep: Sweep, out: Path, *, workers: int = 1, scheduler: str | None = None,
+              keep_results: bool = False, progress: bool = True) -> list[dict[str, Any]]:
+    """Run the points not yet done in ``out``, then write ``out/results.parquet``.
+
+    Returns the rows of the table (sorted by point and repetition).
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "points").mkdir(exist_ok=True)
+    meta = out / "sweep.json"
+    if meta.exists():
+        old = json.loads(meta.read_text())
+        if old.get("digest") != sweep.digest:
+            raise SweepError(f"--out: {out} holds another sweep ({old.get('name')}); "
+                             "use a new directory")
+    else:
+        write_text_atomic(meta, json.dumps({"name": sweep.name, "digest": sweep.digest,
+                                            "points": len(sweep.points)}, indent=2) + "\n")
+    todo = _pending(sweep, out)
+    keep = str(out / "runs") if keep_results else None
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(sweep.points), initial=len(sweep.points) - len(todo),
+                   desc=sweep.name, unit="pt")
+    failed = 0
+    t0 = time.perf_counter()
+    for row in _iter_results(sweep, todo, workers, scheduler, keep):
+        key = f"{row['point']:05d}-{row['rep']:03d}"
+        write_text_atomic(out / "points" / f"{key}.json", json.dumps(row, default=str) + "\n")
+        failed += row.get("status") != "ok"
+        if bar is not None:
+            bar.set_postfix(failed=failed, remaining=bar.total - bar.n - 1)
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    rows = collect(out)
+    write_table(rows, out / "results.parquet")
+    elapsed = time.perf_counter() - t0
+    write_text_atomic(out / "timings.json", json.dumps(
+        {"ran": len(todo), "elapsed_s": elapsed,
+         "points_per_s": len(todo) / elapsed if elapsed > 0 and todo else None,
+         "workers": workers, "scheduler": scheduler}, indent=2) + "\n")
+    return rows
+
+
+def collect(out: Path) -> list[dict[str, Any]]:
+    """All finished outcomes in ``out/points`` as table rows (timing columns dropped)."""
+    rows = []
+    for f in sorted((out / "points").glob("*.json")):
+        row = json.loads(f.read_text())
+        row.pop("wall_time_s", None)
+        row.pop("traceback", None)
+        rows.append(row)
+    rows.sort(key=lambda r: (r["point"], r["rep"]))
+    return rows
+
+
+def write_table(rows: list[dict[str, Any]], path: Path) -> None:
+    """Write ``rows`` as Parquet atomically (columns = union of the rows' keys)."""
+    import io
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from armsync.atomic import write_atomic
+
+    cols: list[str] = []
+    for r in rows:
+        cols += [k for k in r if k not in cols]
+    data = {c: [r.get(c) for r in rows] for c in cols}
+    for c, values in data.items():  # one type per column: numbers as float, else text
+        kinds = {type(v) for v in values if v is not None}
+        if kinds <= {int, float} and kinds != {int}:
+            data[c] = [None if v is None else float(v) for v in values]
+        elif len(kinds) > 1:
+            data[c] = [None if v is None else str(v) for v in values]
+    table = pa.table(data)
+    buf = io.BytesIO()
+    pq.write_table(table, buf)
+    write_atomic(path, lambda f: f.write(buf.getvalue()))
+
+
+def summary(rows: list[dict[str, Any]]) -> str:
+    """A one-screen summary: counts by status and the spread of the key metrics."""
+    lines = []
+    statuses = sorted({r.get("status", "?") for r in rows})
+    lines.append("status: " + ", ".join(f"{s} {sum(r.get('status') == s for r in rows)}"
+                                        for s in statuses))
+    for col in ("errors.sync.position.rms", "errors.estimate.position.rms",
+                "errors.coordination.position.at_end"):
+        vals = [r[col] for r in rows if isinstance(r.get(col), int | float)
+                and math.isfinite(r[col])]
+        if vals:
+            lines.append(f"{col:38s} min {min(vals):.3e}  median {np.median(vals):.3e}  "
+                         f"max {max(vals):.3e}")
+    return "\n".join(lines)
+
+
+def builtin_sweeps() -> list[str]:
+    """Names of the built-in example sweeps."""
+    from importlib import resources
+
+    return sorted(f.name.removesuffix(".toml") for f in resources.files("armsync.sweeps")
+                  .iterdir() if f.name.endswith(".toml"))
+
+
+def builtin_sweep_path(name: str) -> Path:
+    """Path of a built-in sweep file."""
+    from importlib import resources
+
+    return Path(str(resources.files("armsync.sweeps").joinpath(f"{name}.toml")))
+
+
