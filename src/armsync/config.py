@@ -19,7 +19,7 @@ from typing import Literal
 
 import numpy as np
 
-from armsync.hardware import ActuatorSettings, PlantSettings, SensorSettings
+from armsync.hardware import ActuatorSettings, PlantSettings, SafetySettings, SensorSettings
 from armsync.models.base import ArmModel, Array
 from armsync.path import TrapezoidalPath
 
@@ -274,17 +274,24 @@ class Scenario:
     plant: PlantSettings = field(default_factory=PlantSettings)
     sensors: SensorSettings = field(default_factory=SensorSettings)
     actuators: ActuatorSettings = field(default_factory=ActuatorSettings)
+    safety: SafetySettings = field(default_factory=SafetySettings)
     description: str = ""
 
     @property
     def realistic(self) -> bool:
         """Whether a non-ODE plant, non-ideal sensors or actuator limits are configured."""
-        return self.plant.backend != "ode" or not self.sensors.ideal or not self.actuators.ideal
+        return (self.plant.backend != "ode" or not self.sensors.ideal
+                or not self.actuators.ideal or self.safety.faults
+                or self.safety.dls_threshold > 0 or self.safety.workspace_margin > 0)
 
     def __post_init__(self) -> None:
         if not self.name:
             raise ValueError("name: must be a non-empty string")
         n = self.leader.n
+        for name in ("torque_limit", "torque_rate_limit"):
+            size = np.atleast_1d(np.asarray(getattr(self.actuators, name))).size
+            if size not in (1, n):
+                raise ValueError(f"actuators.{name}: expected one number or {n}")
         if self.realistic and self.simulation.mode == "continuous":
             raise ValueError("simulation.mode: 'continuous' is the faithful ODE loop; a MuJoCo "
                              "plant, sensors or actuator limits need mode = 'sampled'")
@@ -303,10 +310,6 @@ class Scenario:
                                  f"sensor period {1.0 / fs} s")
         if self.sensors.jitter_s >= 1.0 / fs:
             raise ValueError("sensors.jitter_s: must be smaller than the sensor period")
-        for name in ("torque_limit", "torque_rate_limit"):
-            size = np.atleast_1d(np.asarray(getattr(self.actuators, name))).size
-            if size not in (1, n):
-                raise ValueError(f"actuators.{name}: expected one number or {n}")
         if self.follower.n != n:
             raise ValueError(f"follower: has {self.follower.n} joints, the leader {n}")
         for field_name in ("x_start", "x_end"):

@@ -36,8 +36,35 @@ from armsync.models.base import Array
 
 Backend = Literal["auto", "numba", "fused", "numpy"]
 
+
+class NonFiniteCommand(RuntimeError):
+    """The laws produced a non-finite torque; it is never sent (the message has the state)."""
+
 #: Names of the diagnostics of the last step, in the order of :attr:`SyncController.last`.
 DIAGNOSTICS = ("tau", "x_m", "x_v", "dx_v", "e_v", "z", "x", "dx", "e", "s")
+
+
+def clamp_to_reach(model: object, x: Array, dx: Array, margin: float) -> tuple[Array, Array]:
+    """A two-link follower's target clamped to its annulus of reach, shrunk by ``margin``.
+
+    Outside, ``x`` is projected radially onto the boundary and the component of ``dx``
+    pointing further out is removed, so the target and the command stay bounded. Other
+    arms are returned unchanged.
+    """
+    from armsync.models.planar2 import Planar2
+
+    if not isinstance(model, Planar2):
+        return x, dx
+    r = float(np.hypot(x[0], x[1]))
+    r_hi = model.a1 + model.a2 - margin
+    r_lo = abs(model.a1 - model.a2) + margin
+    if r_lo <= r <= r_hi or r == 0.0:
+        return x, dx
+    u = x / r
+    bound = r_hi if r > r_hi else r_lo
+    radial = float(u @ dx)
+    outward = radial > 0 if r > r_hi else radial < 0
+    return u * bound, (dx - radial * u) if outward else dx
 
 
 def numba_available() -> bool:
@@ -69,7 +96,9 @@ def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused",
         raise ValueError("simulation.backend: 'numba' covers two-link (Planar2) arms only")
     if backend == "fused" and not _pose_pair(sc):
         raise ValueError("simulation.backend: 'fused' covers 6-DOF pose-zyx URDF arms only")
-    if backend == "numpy" or not numba_available():
+    safety = sc.safety
+    if backend == "numpy" or not numba_available() or safety.dls_threshold > 0 \
+            or safety.workspace_margin > 0:  # the safety options are in the numpy laws
         return "numpy"
     if two_link:
         return "numba"
@@ -121,9 +150,58 @@ class SyncController:
             self._S6 = np.zeros(pose_kernels.S6_SIZE)
         self.reset()
 
+    # -- safety ------------------------------------------------------------------------
+    def _reset_safety(self) -> None:
+        self.steps = 0
+        self.leader_samples_missed = 0
+        self.safe_mode_since: float | None = None
+        self.events: list[dict[str, object]] = []
+        self._last_qm: Array | None = None
+        self._last_valid_t: float | None = None
+
+    def command(self, t: float, q_m: Array | None, q: Array, dq: Array,
+                dx_m: Array | None = None) -> Array:
+        """:meth:`step` with the safety layer: missing leader samples, safe mode, checks.
+
+        A missing (``None``) or non-finite leader sample is counted and replaced by the
+        last valid one (the measurement is held). After ``safety.leader_timeout_s``
+        without a valid sample the follower enters safe mode, latched until
+        :meth:`reset`: ``tau = g(q) - stop_damping * dq`` (a damped stop against
+        gravity), recorded in :attr:`events`. A non-finite torque raises
+        :class:`NonFiniteCommand` and is never returned.
+        """
+        self.steps += 1
+        if q_m is not None and bool(np.all(np.isfinite(q_m))):
+            self._last_qm = np.array(q_m, dtype=float)
+            self._last_valid_t = t
+        else:
+            self.leader_samples_missed += 1
+        safety = self.scenario.safety
+        if self.safe_mode_since is None and (self._last_valid_t is None
+                                             or t - self._last_valid_t > safety.leader_timeout_s):
+            self.safe_mode_since = t
+            self.events.append({"t_s": t, "event": "safe-mode",
+                                "reason": f"no valid leader sample for more than "
+                                          f"{safety.leader_timeout_s:g} s"})
+        if self.safe_mode_since is not None or self._last_qm is None:
+            fol = self.scenario.follower
+            self._tau[:] = fol.gravity(q) - safety.stop_damping * np.asarray(dq)
+            return self._tau
+        tau = self._step(t, self._last_qm, q, dq, dx_m)
+        if not bool(np.all(np.isfinite(tau))):
+            raise NonFiniteCommand(f"step {self.steps} at t = {t:.6g} s: non-finite torque "
+                                   f"{tau.tolist()} for q = {np.asarray(q).tolist()}, "
+                                   f"dq = {np.asarray(dq).tolist()}, "
+                                   f"q_m = {self._last_qm.tolist()}")
+        return tau
+
     # -- state -----------------------------------------------------------------------
     def reset(self, q_v: Array | None = None, z: Array | None = None) -> None:
-        """Restart from ``q_v`` (default: IK of the scenario's ``x_v(0)``) and ``z``."""
+        """Restart from ``q_v`` (default: IK of the scenario's ``x_v(0)``) and ``z``.
+
+        Also leaves safe mode and clears the counters and events.
+        """
+        self._reset_safety()
         sc = self.scenario
         qv = (sc.leader.inverse_kinematics(np.asarray(sc.initial.x_v)) if q_v is None
               else np.asarray(q_v, dtype=float))
@@ -177,7 +255,7 @@ class SyncController:
         if self.scenario.follower_control.law == "oracle-ff":
             raise ValueError("follower_control.law: 'oracle-ff' needs the true leader velocity; "
                              "it exists for simulation diagnosis only")
-        return self._step(t, q_m, q, dq, None)
+        return self.command(t, q_m, q, dq, None)
 
     def _step_fused(self, t: float, q_m: Array, q: Array, dq: Array, dx_m: Array | None
                     ) -> Array:
@@ -208,11 +286,15 @@ class SyncController:
             self._q_v = self._q_v + h * self._dq_v
             self._z = self._z + h * self._dz
         x_m = sc.leader.fk(q_m)
-        vm = virtual_manipulator(sc.leader, sc.virtual, self._q_v, self._z, x_m)
+        thr = sc.safety.dls_threshold
+        vm = virtual_manipulator(sc.leader, sc.virtual, self._q_v, self._z, x_m, thr)
         law = sc.follower_control.law
         v_ff = None if law == "paper" else vm.dx_v if law == "virtual-ff" else dx_m
-        fo = follower_torque(sc.follower, sc.follower_control, sc.virtual, q, dq, vm.x_v,
-                             vm.dx_v, vm.e_v, self._z, v_ff)
+        x_t, dx_t = vm.x_v, vm.dx_v
+        if sc.safety.workspace_margin > 0:
+            x_t, dx_t = clamp_to_reach(sc.follower, x_t, dx_t, sc.safety.workspace_margin)
+        fo = follower_torque(sc.follower, sc.follower_control, sc.virtual, q, dq, x_t, dx_t,
+                             vm.e_v, self._z, v_ff, thr)
         self._dq_v, self._dz, self._t_last = vm.dq_v, vm.dz, t
         for i, value in enumerate((fo.tau, x_m, vm.x_v, vm.dx_v, vm.e_v, self._z, fo.x, fo.dx,
                                    fo.e, fo.s)):

@@ -184,6 +184,11 @@ class JointSensor:
             self.latest = self.buffer.popleft()
         return None if self.latest is None else (self.latest[1], self.latest[2])
 
+    @property
+    def latest_time(self) -> float | None:
+        """Sampling time of the sample :meth:`read` returned last."""
+        return None if self.latest is None else self.latest[0]
+
 
 class Actuator:
     """Saturation and rate limit of one arm's drives; counts saturated updates."""
@@ -209,3 +214,62 @@ class Actuator:
             self.saturated += 1
         self.prev = tau
         return tau
+
+
+@dataclass(frozen=True)
+class SafetySettings:
+    """Runtime safety of the embeddable controller (scenario table ``[safety]``).
+
+    Parameters
+    ----------
+    leader_timeout_s : float
+        After this long without a valid leader sample the follower enters safe mode
+        (latched until ``reset()``): ``tau = g(q) - stop_damping * dq``, a damped stop
+        holding against gravity [s].
+    stop_damping : float
+        Joint damping of the safe-mode stop [N m s/rad].
+    dls_threshold : float
+        Damped least squares: when the smallest singular value of a Jacobian that the
+        laws invert (J_m(q_v) in (10), the follower's J in (3)) is below this, the
+        inverse is ``J^T (J J^T + lambda^2 I)^-1`` with ``lambda^2 = thr^2 - sigma_min^2``;
+        at or above it, the plain inverse exactly. 0 disables it (the faithful default).
+    workspace_margin : float
+        For two-link followers, the virtual manipulator's position is clamped to the
+        follower's reach minus this margin before (21), so that a leader outside the
+        follower's workspace gives a bounded target [m]; 0 disables it.
+    fault_leader_nan_s : list of float
+        Fault injection on the link from the leader's encoders to the follower side: the
+        controller samples nearest these times receive NaN (the leader's own tracker is
+        not affected).
+    fault_leader_gap_s : list of [t0, t1]
+        Fault injection on that link: no leader sample reaches the follower side in these
+        intervals.
+    """
+
+    leader_timeout_s: float = 0.02
+    stop_damping: float = 200.0
+    dls_threshold: float = 0.0
+    workspace_margin: float = 0.0
+    fault_leader_nan_s: tuple[float, ...] = ()
+    fault_leader_gap_s: tuple[tuple[float, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("leader_timeout_s", "stop_damping", "dls_threshold", "workspace_margin"):
+            _nonneg(getattr(self, name), f"safety.{name}")
+        if self.leader_timeout_s == 0:
+            raise ValueError("safety.leader_timeout_s: must be > 0")
+        try:
+            nan = tuple(float(v) for v in self.fault_leader_nan_s)
+            gaps = tuple((float(a), float(b)) for a, b in self.fault_leader_gap_s)
+        except (TypeError, ValueError):
+            raise ValueError("safety.fault_leader_*: expected times [s] and [t0, t1] pairs") \
+                from None
+        if any(b <= a for a, b in gaps):
+            raise ValueError("safety.fault_leader_gap_s: each interval needs t1 > t0")
+        object.__setattr__(self, "fault_leader_nan_s", nan)
+        object.__setattr__(self, "fault_leader_gap_s", gaps)
+
+    @property
+    def faults(self) -> bool:
+        """Whether any fault is injected."""
+        return bool(self.fault_leader_nan_s or self.fault_leader_gap_s)

@@ -42,14 +42,30 @@ class OpSpaceTerms(NamedTuple):
     g_x: Array
 
 
+def dls_inverse(J: Array, threshold: float) -> Array:
+    """``J^-1``, or the damped least-squares inverse when ``sigma_min(J) < threshold``.
+
+    ``J^T (J J^T + lambda^2 I)^-1`` with ``lambda^2 = threshold^2 - sigma_min^2``: equal
+    to the plain inverse at the threshold, bounded (by ``1 / (2 lambda)``) below it.
+    ``threshold = 0`` is the plain inverse.
+    """
+    if threshold > 0.0:
+        s_min = float(np.linalg.svd(J, compute_uv=False)[-1])
+        if s_min < threshold:
+            lam2 = threshold**2 - s_min**2
+            return J.T @ np.linalg.inv(J @ J.T + lam2 * np.eye(J.shape[0]))
+    return np.linalg.inv(J)
+
+
 def opspace_from_joint(
-    M: Array, C: Array, F: Array, g: Array, J: Array, dJ: Array
+    M: Array, C: Array, F: Array, g: Array, J: Array, dJ: Array, dls_threshold: float = 0.0
 ) -> tuple[Array, Array, Array, Array, Array]:
     """Map joint-space terms to operational space; returns ``(M_x, C_x, F_x, g_x, J^-1)``.
 
-    Pure array function (the compilable core of this module).
+    Pure array function (the compilable core of this module). ``dls_threshold > 0``
+    replaces ``J^-1`` by :func:`dls_inverse` near singularities.
     """
-    J_inv = np.linalg.inv(J)
+    J_inv = dls_inverse(J, dls_threshold) if dls_threshold > 0 else np.linalg.inv(J)
     J_inv_T = J_inv.T
     M_x = J_inv_T @ M @ J_inv
     C_x = J_inv_T @ (C - M @ J_inv @ dJ) @ J_inv
@@ -58,7 +74,8 @@ def opspace_from_joint(
     return M_x, C_x, F_x, g_x, J_inv
 
 
-def opspace_terms(model: ArmModel, q: Array, dq: Array) -> OpSpaceTerms:
+def opspace_terms(model: ArmModel, q: Array, dq: Array, dls_threshold: float = 0.0
+                  ) -> OpSpaceTerms:
     """Operational-space dynamics of ``model`` at ``(q, dq)``, Eq. (3) of [1]_."""
     J = model.jacobian(q)
     M_x, C_x, F_x, g_x, J_inv = opspace_from_joint(
@@ -68,6 +85,7 @@ def opspace_terms(model: ArmModel, q: Array, dq: Array) -> OpSpaceTerms:
         model.gravity(q),
         J,
         model.jacobian_dot(q, dq),
+        dls_threshold,
     )
     return OpSpaceTerms(model.fk(q), J @ dq, J, J_inv, M_x, C_x, F_x, g_x)
 

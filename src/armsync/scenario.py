@@ -24,7 +24,7 @@ from armsync.config import (
     SimSettings,
     VirtualGains,
 )
-from armsync.hardware import ActuatorSettings, PlantSettings, SensorSettings
+from armsync.hardware import ActuatorSettings, PlantSettings, SafetySettings, SensorSettings
 from armsync.models.planar2 import Planar2
 from armsync.path import TrapezoidalPath
 
@@ -47,6 +47,7 @@ _TABLES: dict[str, type] = {
     "leader_control": LeaderGains, "virtual": VirtualGains,
     "follower_control": FollowerGains, "initial": InitialState, "simulation": SimSettings,
     "plant": PlantSettings, "sensors": SensorSettings, "actuators": ActuatorSettings,
+    "safety": SafetySettings,
 }
 #: Fields of the config classes that are derived, not set from files.
 _HIDDEN = {"coeffs", "n"}

@@ -347,7 +347,7 @@ def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
     torques held until the jittered update.
     With an ODE plant and ideal sensors and actuators this is the standard loop exactly.
     """
-    from armsync.controller import SyncController
+    from armsync.controller import NonFiniteCommand, SyncController
     from armsync.hardware import Actuator, JointSensor
     from armsync.plants import PlantInstability, make_plant
 
@@ -360,11 +360,15 @@ def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
                               timestep=hw.timestep, integrator=hw.integrator,
                               substeps=st.plant_substeps, name=arm)
               for arm, model, off in (("leader", sc.leader, 0), ("follower", sc.follower, 4 * n))}
+    sf = sc.safety
     sensors = {arm: JointSensor(sc.sensors, n, rng) for arm in plants}
     acts = {arm: Actuator(sc.actuators, n) for arm in plants}
     ctrl = SyncController(sc)
     for name in HARDWARE_SIGNALS:
         signals.setdefault(name, np.full((grid.size, n), np.nan))
+    signals.setdefault("cond_J", np.full((grid.size, 1), np.nan))
+    last_leader_t: float | None = None
+    dls_steps = 0
     held: dict[str, Array] = {arm: np.zeros(n) for arm in plants}
     over = int(round((sc.sensors.rate_hz or st.sample_rate_hz) / st.sample_rate_hz))
     for arm, plant in plants.items():  # the first samples, at t = 0
@@ -387,7 +391,22 @@ def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
         tau_m_cmd = leader_torque(sc.leader, sc.leader_control, meas_m[0], meas_m[1], x_d, dx_d,
                                   ddx_d)
         dx_m = sc.leader.jacobian(pm.q) @ pm.dq  # true: only the oracle-ff law uses it
-        tau_cmd = ctrl._step(t_u, meas_m[0], meas_f[0], meas_f[1], dx_m).copy()
+        t_lead = sensors["leader"].latest_time
+        fresh = t_lead is None or t_lead != last_leader_t  # a new leader sample arrived
+        last_leader_t = t_lead
+        link: Array | None = meas_m[0] if fresh else None  # the follower side's leader sample
+        if any(a <= t < b for a, b in sf.fault_leader_gap_s):  # injected: nothing arrives
+            link = None
+        elif any(abs(t - tn) < 0.5 * st.dt for tn in sf.fault_leader_nan_s):  # injected NaN
+            link = np.full(n, np.nan)
+        try:
+            tau_cmd = ctrl.command(t_u, link, meas_f[0], meas_f[1], dx_m).copy()
+        except NonFiniteCommand as exc:
+            filled, failure = k, Failure("follower", t, f"non-finite command: {exc}")
+            break
+        s_vals = np.linalg.svd(sc.follower.jacobian(meas_f[0]), compute_uv=False)
+        signals["cond_J"][k, 0] = s_vals[0] / s_vals[-1] if s_vals[-1] > 0 else np.inf
+        dls_steps += bool(s_vals[-1] < sc.safety.dls_threshold)
         failure = _check_block(sc, "virtual", sc.leader, t, np.concatenate([ctrl.q_v, ctrl.z]))
         if failure is not None:
             filled = k
@@ -428,6 +447,10 @@ def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
         hardware.update({
             "saturated_fraction": {arm: a.saturated / max(a.updates, 1) for arm, a in acts.items()},
             "dropped_fraction": {arm: s.dropped / max(s.samples, 1) for arm, s in sensors.items()},
+            "leader_samples_missed": ctrl.leader_samples_missed,
+            "events": list(ctrl.events),
+            "dls_active_fraction": dls_steps / max(filled, 1),
+            "max_condition_number": float(np.nanmax(signals["cond_J"][:max(filled, 1)])),
         })
     return filled, failure
 

@@ -52,14 +52,14 @@ class FollowerOutput(NamedTuple):
 def follower_torque(
     model: ArmModel, gains: FollowerGains, virtual_gains: VirtualGains,
     q: Array, dq: Array, x_v: Array, dx_v: Array, e_v: Array, z: Array,
-    v_ff: Array | None = None,
+    v_ff: Array | None = None, dls_threshold: float = 0.0,
 ) -> FollowerOutput:
     """Joint torques of the follower law (28) of [1]_ from the virtual manipulator's outputs.
 
     ``v_ff`` is the feed-forward velocity of the ``"virtual-ff"``/``"oracle-ff"`` laws
     (``dx_v`` or the true ``dx_m``); it must be ``None`` for the paper's law.
     """
-    op = opspace_terms(model, q, dq)
+    op = opspace_terms(model, q, dq, dls_threshold)
     L1, L2, Lam = virtual_gains.L1, virtual_gains.L2, gains.Lambda
     e = op.x - x_v  # (21)
     de = op.dx - dx_v  # (21)

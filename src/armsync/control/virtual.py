@@ -25,6 +25,7 @@ import numpy as np
 
 from armsync.config import VirtualGains
 from armsync.models.base import ArmModel, Array
+from armsync.opspace import dls_inverse
 
 
 class VirtualOutput(NamedTuple):
@@ -38,15 +39,22 @@ class VirtualOutput(NamedTuple):
 
 
 def virtual_manipulator(
-    kinematics: ArmModel, gains: VirtualGains, q_v: Array, z: Array, x_m: Array
+    kinematics: ArmModel, gains: VirtualGains, q_v: Array, z: Array, x_m: Array,
+    dls_threshold: float = 0.0,
 ) -> VirtualOutput:
     """Evaluate Eq. (8), (10), (11), (19) of [1]_ for the measured leader position ``x_m``.
 
-    Only the kinematics of ``kinematics`` (the leader's) are used.
+    Only the kinematics of ``kinematics`` (the leader's) are used. ``dls_threshold > 0``
+    inverts ``J_m(q_v)`` by damped least squares near its singularities.
     """
     x_v = kinematics.fk(q_v)
     e_v = x_v - x_m  # (8)
     dx_v = -gains.L1 @ e_v - gains.L2 @ z  # (19)
-    dq_v = np.linalg.solve(kinematics.jacobian(q_v), dx_v)  # (10)
+    J = kinematics.jacobian(q_v)
+    dq_v: Array
+    if dls_threshold > 0:
+        dq_v = dls_inverse(J, dls_threshold) @ dx_v  # (10), damped near singularities
+    else:
+        dq_v = np.linalg.solve(J, dx_v)  # (10)
     dz = e_v  # (11)
     return VirtualOutput(dq_v, dz, x_v, dx_v, e_v)
