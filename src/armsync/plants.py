@@ -22,7 +22,11 @@ from armsync.opspace import joint_acceleration
 
 
 class PlantInstability(RuntimeError):
-    """The physics engine reported an instability (the message says which)."""
+    """The physics engine reported an instability on ``arm`` (the message says which)."""
+
+    def __init__(self, message: str, arm: str) -> None:
+        super().__init__(message)
+        self.arm = arm
 
 
 class Plant(Protocol):
@@ -147,9 +151,9 @@ class MujocoPlant:
             names = sorted((v.value, k) for k, v in self._mj.mjtWarning.__members__.items())
             hit = [k for v, k in names if v < warn.size and warn[v] > self._warn[v]]
             raise PlantInstability(f"MuJoCo warning {', '.join(hit)} on the {self.name} "
-                                   "arm (MuJoCo would reset the state silently)")
+                                   "arm (MuJoCo would reset the state silently)", self.name)
         if not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
-            raise PlantInstability(f"non-finite MuJoCo state on the {self.name} arm")
+            raise PlantInstability(f"non-finite MuJoCo state on the {self.name} arm", self.name)
 
 
 def make_plant(model: ArmModel, q: Array, dq: Array, *, backend: str, timestep: float,

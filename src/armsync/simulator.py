@@ -439,9 +439,8 @@ def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
                 for arm, plant in plants.items():
                     sensors[arm].sample(t_s, plant.q, plant.dq)
         except PlantInstability as exc:
-            filled, failure = k + 1, Failure(exc.args[0].split(" on the ")[-1].split()[0]
-                                             if " on the " in exc.args[0] else "follower",
-                                             float(grid[k + 1]), str(exc))
+            arm_name: ArmName = "leader" if exc.arm == "leader" else "follower"
+            filled, failure = k + 1, Failure(arm_name, float(grid[k + 1]), str(exc))
             break
     if hardware is not None:
         hardware.update({
