@@ -12,11 +12,6 @@ from armsync.models.planar2 import Planar2
 LAWS = {"paper": 0.0, "virtual-ff": 1.0, "oracle-ff": 2.0}
 
 
-def supports(sc: Scenario) -> bool:
-    """Whether the compiled kernels cover ``sc`` (both arms closed-form two-link)."""
-    return isinstance(sc.leader, Planar2) and isinstance(sc.follower, Planar2)
-
-
 def _coeffs(arm: object) -> Array:
     if not isinstance(arm, Planar2):
         raise TypeError("the compiled kernels cover two-link (Planar2) arms only")
