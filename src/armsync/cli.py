@@ -29,6 +29,7 @@ EXAMPLES = """examples:
   armsync sweep-gains paper --out out/sweep         # L1 = L2 = k I, k = 0.5 ... 20
   armsync sweep paper-initial-conditions --out out/ics   # a built-in sweep, all cores
   armsync sweep my_sweep.toml --out out/s --scheduler tcp://host:8786   # on Dask
+  armsync compare paper --out out/compare          # velocity sources x sensing conditions
   armsync scenarios                                 # list the built-in scenarios
   armsync scenarios --show paper > my_scenario.toml # a complete file to start from
 """
@@ -87,6 +88,17 @@ def _parser() -> argparse.ArgumentParser:
     swp.add_argument("--keep-results", action="store_true",
                      help="also keep every point's run files in OUT/runs/")
     swp.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    cmp_ = sub.add_parser("compare", help="every leader-velocity source under sensing "
+                          "conditions, several seeds", epilog=EXAMPLES,
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+    cmp_.add_argument("scenario", help="built-in scenario name or path to a TOML scenario file")
+    cmp_.add_argument("--out", required=True, type=Path, help="output directory")
+    cmp_.add_argument("--seeds", type=int, default=3, help="seeds per condition (default 3)")
+    cmp_.add_argument("--conditions", nargs="+", help="subset of the sensing conditions")
+    cmp_.add_argument("--sources", nargs="+", help="subset of the velocity sources")
+    cmp_.add_argument("--t-end", type=float, help="override simulation.t_end [s]")
+    cmp_.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    cmp_.add_argument("--quiet", action="store_true", help="print nothing on success")
     sc = sub.add_parser("scenarios", help="list the built-in scenarios or print one",
                         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     sc.add_argument("--show", metavar="NAME", help="print the complete scenario file of NAME")
@@ -219,6 +231,48 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _compare(args: argparse.Namespace) -> int:
+    from armsync.analysis.comparison import COLUMNS, CONDITIONS, compare, markdown, medians
+    from armsync.atomic import write_text_atomic
+    from armsync.config import SOURCES
+    from armsync.plots import save_figure
+
+    sc = load_scenario(args.scenario)
+    if args.t_end is not None:
+        sc = dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation,
+                                                                    t_end=args.t_end))
+    rows = compare(sc, sources=args.sources or SOURCES,
+                   conditions=args.conditions or tuple(CONDITIONS), seeds=args.seeds,
+                   workers=args.workers)
+    lines = [",".join(COLUMNS)] + [",".join("" if r[c] is None else str(r[c]) for c in COLUMNS)
+                                   for r in rows]
+    write_text_atomic(args.out / "comparison.csv", "\n".join(lines) + "\n")
+    md = markdown(rows)
+    write_text_atomic(args.out / "comparison.md", f"# {sc.name}: median RMS sync error [m] "
+                      f"over seeds, best per condition in bold\n\n{md}")
+    import matplotlib.pyplot as plt
+
+    med = medians(rows, "sync_rms_m")
+    conds = list(dict.fromkeys(r["condition"] for r in rows))
+    srcs = list(dict.fromkeys(r["source"] for r in rows))
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    width = 0.8 / len(srcs)
+    for i, s in enumerate(srcs):
+        ax.bar([j + i * width for j in range(len(conds))], [med[(s, c)] for c in conds],
+               width, label=s)
+    ax.set_xticks([j + 0.4 - width / 2 for j in range(len(conds))], conds)
+    ax.set_yscale("log")
+    ax.set_ylabel("median RMS |x - x_m| over [5, 25] s [m]")
+    ax.legend(fontsize=8)
+    ax.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    save_figure(fig, args.out / "comparison.png")
+    if not args.quiet:
+        print(md)
+        print(f"  wrote {args.out}/comparison.csv, comparison.md, comparison.png")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``armsync`` console script."""
     args = _parser().parse_args(argv)
@@ -231,6 +285,8 @@ def main(argv: list[str] | None = None) -> int:
             return _sweep_gains(args)
         if args.command == "sweep":
             return _sweep(args)
+        if args.command == "compare":
+            return _compare(args)
         if args.show:
             sys.stdout.write(builtin_text(args.show))
         else:

@@ -35,6 +35,9 @@ SAMPLE_GRID_TOL = 1e-9
 SYMMETRY_RTOL = 1e-12
 
 Mode = Literal["continuous", "sampled"]
+#: Leader-velocity sources for the follower (armsync.control.estimators).
+SOURCES = ("virtual-manipulator", "oracle", "finite-difference", "dirty-derivative",
+           "high-gain-observer")
 Backend = Literal["auto", "numba", "fused", "numpy"]
 FrictionModel = Literal["model", "zero"]
 FollowerLaw = Literal["paper", "virtual-ff", "oracle-ff"]
@@ -148,12 +151,19 @@ class FollowerGains:
     Lambda: Array
     friction_model: FrictionModel = "model"
     law: FollowerLaw = "paper"
+    velocity_source: str = "virtual-manipulator"
     n: int = 2
 
     def __post_init__(self) -> None:
         for name in ("K_p", "K_d", "Lambda"):
             object.__setattr__(self, name, gain_matrix(getattr(self, name), self.n,
                                                        f"follower_control.{name}"))
+        if self.velocity_source not in SOURCES:
+            raise ValueError(f"follower_control.velocity_source: expected one of "
+                             f"{', '.join(SOURCES)}, got {self.velocity_source!r}")
+        if self.velocity_source != "virtual-manipulator" and self.law != "paper":
+            raise ValueError("follower_control.law: the feed-forward options belong to the "
+                             "virtual manipulator; other velocity sources use the paper law")
         if self.law not in FOLLOWER_LAWS:
             raise ValueError(f"follower_control.law: expected one of {', '.join(FOLLOWER_LAWS)}, "
                              f"got {self.law!r}")
@@ -281,6 +291,7 @@ class Scenario:
     def realistic(self) -> bool:
         """Whether a non-ODE plant, non-ideal sensors or actuator limits are configured."""
         return (self.plant.backend != "ode" or not self.sensors.ideal
+                or self.follower_control.velocity_source != "virtual-manipulator"
                 or not self.actuators.ideal or self.safety.faults
                 or self.safety.dls_threshold > 0 or self.safety.workspace_margin > 0)
 

@@ -347,6 +347,8 @@ def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
     torques held until the jittered update.
     With an ODE plant and ideal sensors and actuators this is the standard loop exactly.
     """
+    from armsync.control.estimators import Estimator, bandwidth_of
+    from armsync.control.follower import reference_follower_torque
     from armsync.controller import NonFiniteCommand, SyncController
     from armsync.hardware import Actuator, JointSensor
     from armsync.plants import PlantInstability, make_plant
@@ -369,6 +371,10 @@ def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
     signals.setdefault("cond_J", np.full((grid.size, 1), np.nan))
     last_leader_t: float | None = None
     dls_steps = 0
+    source = sc.follower_control.velocity_source
+    est = None if source == "virtual-manipulator" else Estimator(
+        source, bandwidth_of(sc.virtual.L2), sc.leader.fk(y[0:n]))  # type: ignore[arg-type]
+    x_link = sc.leader.fk(y[0:n])
     held: dict[str, Array] = {arm: np.zeros(n) for arm in plants}
     over = int(round((sc.sensors.rate_hz or st.sample_rate_hz) / st.sample_rate_hz))
     for arm, plant in plants.items():  # the first samples, at t = 0
@@ -399,15 +405,26 @@ def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
             link = None
         elif any(abs(t - tn) < 0.5 * st.dt for tn in sf.fault_leader_nan_s):  # injected NaN
             link = np.full(n, np.nan)
-        try:
-            tau_cmd = ctrl.command(t_u, link, meas_f[0], meas_f[1], dx_m).copy()
-        except NonFiniteCommand as exc:
-            filled, failure = k, Failure("follower", t, f"non-finite command: {exc}")
-            break
+        if est is not None:  # another leader-velocity source instead of the virtual one
+            if link is not None and bool(np.all(np.isfinite(link))):
+                x_link = sc.leader.fk(link)
+            x_ref, v_ref, a_ref = est.update(t_u, x_link, dx_m)
+            fo = reference_follower_torque(sc.follower, sc.follower_control, meas_f[0],
+                                           meas_f[1], x_ref, v_ref, a_ref)
+            tau_cmd = fo.tau
+            est_row = {"x_v": x_ref, "dx_v": v_ref, "e_v": x_ref - sc.leader.fk(pm.q),
+                       "z": np.zeros(n), "e": fo.e, "s": fo.s}
+        else:
+            try:
+                tau_cmd = ctrl.command(t_u, link, meas_f[0], meas_f[1], dx_m).copy()
+            except NonFiniteCommand as exc:
+                filled, failure = k, Failure("follower", t, f"non-finite command: {exc}")
+                break
         s_vals = np.linalg.svd(sc.follower.jacobian(meas_f[0]), compute_uv=False)
         signals["cond_J"][k, 0] = s_vals[0] / s_vals[-1] if s_vals[-1] > 0 else np.inf
         dls_steps += bool(s_vals[-1] < sc.safety.dls_threshold)
-        failure = _check_block(sc, "virtual", sc.leader, t, np.concatenate([ctrl.q_v, ctrl.z]))
+        failure = None if est is not None else _check_block(
+            sc, "virtual", sc.leader, t, np.concatenate([ctrl.q_v, ctrl.z]))
         if failure is not None:
             filled = k
             break
@@ -422,6 +439,9 @@ def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
                "q": pf.q, "dq": pf.dq, "tau_m": applied["leader"], "tau": applied["follower"],
                "q_m_meas": meas_m[0], "dq_m_meas": meas_m[1], "q_meas": meas_f[0],
                "dq_meas": meas_f[1], "tau_m_cmd": tau_m_cmd, "tau_cmd": tau_cmd}
+        if est is not None:
+            row.update(est_row)
+            row["q_v"] = np.full(n, np.nan)
         for name, value in row.items():
             signals[name][k] = value
         if k == grid.size - 1:

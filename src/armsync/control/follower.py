@@ -74,3 +74,26 @@ def follower_torque(
         # named option, not the paper's law: M L1 v in place of the unknown part of (25)
         tau_x = tau_x + op.M_x @ (L1 @ v_ff)
     return FollowerOutput(joint_torque(op.J, tau_x), op.x, op.dx, e, de, s)
+
+
+def reference_follower_torque(
+    model: ArmModel, gains: FollowerGains, q: Array, dq: Array, x_ref: Array, v_ref: Array,
+    a_ref: Array, dls_threshold: float = 0.0,
+) -> FollowerOutput:
+    """The law (21)-(28) with a generic reference ``(x_ref, v_ref, a_ref)``.
+
+    With the virtual manipulator's ``(x_v, dx_v, (L1^2 - L2) e_v + L1 L2 z)`` this is
+    :func:`follower_torque` exactly; other leader-velocity sources
+    (:mod:`armsync.control.estimators`) supply their own estimates.
+    """
+    op = opspace_terms(model, q, dq, dls_threshold)
+    Lam = gains.Lambda
+    e = op.x - x_ref  # (21)
+    de = op.dx - v_ref  # (21)
+    dy = v_ref - Lam @ e  # (22)
+    ddy = a_ref - Lam @ de  # (23)/(24) with the source's acceleration estimate
+    s = op.dx - dy  # (26)
+    tau_x = op.M_x @ ddy + op.C_x @ dy + op.g_x - gains.K_d @ s - gains.K_p @ e  # (28)
+    if gains.friction_model == "model":
+        tau_x = tau_x + op.F_x @ dy
+    return FollowerOutput(joint_torque(op.J, tau_x), op.x, op.dx, e, de, s)

@@ -1,0 +1,110 @@
+"""What the virtual manipulator buys: every leader-velocity source under sensing conditions.
+
+Each run is the scenario with ``follower_control.velocity_source`` and ``[sensors]``
+replaced (``dataclasses.replace``) and the same :func:`armsync.simulate`. The gains of
+every source follow :func:`armsync.control.estimators.bandwidth_of` (equal bandwidth).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from armsync.analysis.metrics import WINDOW_S
+from armsync.config import SOURCES, Scenario
+from armsync.hardware import SensorSettings
+from armsync.result import Result
+
+#: The sensing conditions of the comparison (name -> sensor settings without the seed).
+CONDITIONS: dict[str, dict[str, Any]] = {
+    "ideal": {},
+    "quantized-2^14": {"counts_per_rev": 2**14},
+    "noise-1e-5": {"noise_std": 1e-5},
+    "noise-1e-4": {"noise_std": 1e-4},
+    "drops-10%": {"drop_probability": 0.1},
+    "delay-5ms": {"delay_s": 0.005},
+}
+COLUMNS = ("source", "condition", "seed", "sync_rms_m", "sync_peak_m", "velocity_rms_mps",
+           "torque_rms_Nm", "torque_tv_Nm_per_s", "status")
+
+
+def variant(sc: Scenario, source: str, condition: str, seed: int) -> Scenario:
+    """``sc`` with the source, the condition's sensors and ``seed``, sampled mode."""
+    fc = dataclasses.replace(sc.follower_control, velocity_source=source, law="paper")
+    sensors = SensorSettings(**CONDITIONS[condition], seed=seed)
+    sim = dataclasses.replace(sc.simulation, mode="sampled")
+    return dataclasses.replace(sc, follower_control=fc, sensors=sensors, simulation=sim,
+                               name=f"{sc.name}-{source}-{condition}-{seed}")
+
+
+def row_of(result: Result, source: str, condition: str, seed: int) -> dict[str, Any]:
+    """One comparison row (window of the metrics; status of the run)."""
+    t = result.t
+    w = (t >= WINDOW_S[0]) & (t <= WINDOW_S[1])
+    m = result.metrics()["errors"]
+    tau = result["tau"]
+    dur = float(t[-1] - t[0]) if t.size > 1 else 1.0
+    return {
+        "source": source, "condition": condition, "seed": seed,
+        "sync_rms_m": m["sync"]["position"]["rms"], "sync_peak_m": m["sync"]["position"]["peak"],
+        "velocity_rms_mps": m["estimate"]["velocity"]["rms"],
+        "torque_rms_Nm": float(np.sqrt(np.mean(np.sum(tau[w] ** 2, axis=1)))) if w.any()
+        else None,
+        "torque_tv_Nm_per_s": float(np.sum(np.abs(np.diff(tau, axis=0)))) / dur,
+        "status": result.status,
+    }
+
+
+def _run(args: tuple[Scenario, str, str, int]) -> dict[str, Any]:
+    from armsync.simulator import simulate
+
+    sc, source, condition, seed = args
+    return row_of(simulate(variant(sc, source, condition, seed)), source, condition, seed)
+
+
+def compare(sc: Scenario, *, sources: Sequence[str] = SOURCES,
+            conditions: Sequence[str] = tuple(CONDITIONS), seeds: int = 3,
+            workers: int = 1) -> list[dict[str, Any]]:
+    """All rows, in the order source x condition x seed (independent of ``workers``)."""
+    for c in conditions:
+        if c not in CONDITIONS:
+            raise ValueError(f"condition: unknown {c!r}; known: {', '.join(CONDITIONS)}")
+    jobs = [(sc, s, c, seed) for s in sources for c in conditions for seed in range(seeds)]
+    for job in jobs[:1]:
+        variant(*job)  # reject bad input before running
+    if workers <= 1:
+        return [_run(j) for j in jobs]
+    with ProcessPoolExecutor(workers) as pool:
+        return list(pool.map(_run, jobs))
+
+
+def medians(rows: Sequence[dict[str, Any]], column: str) -> dict[tuple[str, str], float]:
+    """Median of ``column`` over seeds per (source, condition), ok runs only."""
+    out: dict[tuple[str, str], float] = {}
+    for key in {(r["source"], r["condition"]) for r in rows}:
+        vals = [r[column] for r in rows if (r["source"], r["condition"]) == key
+                and r["status"] == "ok" and r[column] is not None]
+        out[key] = float(np.median(vals)) if vals else float("nan")
+    return out
+
+
+def markdown(rows: Sequence[dict[str, Any]]) -> str:
+    """Median RMS sync error [m] per source and condition; the best per condition in bold."""
+    med = medians(rows, "sync_rms_m")
+    sources = list(dict.fromkeys(r["source"] for r in rows))
+    conditions = list(dict.fromkeys(r["condition"] for r in rows))
+    lines = ["| source | " + " | ".join(conditions) + " |",
+             "|---" * (len(conditions) + 1) + "|"]
+    best = {c: min(med[(s, c)] for s in sources) for c in conditions}
+    for s in sources:
+        cells = []
+        for c in conditions:
+            v = med[(s, c)]
+            cell = f"{v:.4g}" if np.isfinite(v) else "failed"
+            cells.append(f"**{cell}**" if v == best[c] else cell)
+        lines.append(f"| {s} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

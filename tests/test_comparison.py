@@ -1,0 +1,90 @@
+"""Leader-velocity sources: a known sine recovered within a bandwidth bound; the comparison."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from armsync.cli import main
+from armsync.control.estimators import Estimator
+from armsync.models import Planar2
+
+#: Sample period [s], observer bandwidth [rad/s] and the sine's frequency [rad/s].
+H = 1e-3
+OMEGA = 20.0
+SINE = 1.0
+
+
+def sine_run(name: str) -> float:
+    """Largest velocity error after the transient, relative to the largest true speed.
+
+    The leader's joints follow q = q0 + 0.3 sin(SINE t); the estimator sees x_m = d(q).
+    """
+    arm = Planar2()
+    q0 = np.array([0.3, 1.5])
+    ts = np.arange(0, 20.0, H)
+    est = Estimator(name, OMEGA, arm.fk(q0))  # type: ignore[arg-type]
+    worst, vmax = 0.0, 0.0
+    for t in ts:
+        q = q0 + 0.3 * np.sin(SINE * t)
+        dq = 0.3 * SINE * np.cos(SINE * t) * np.ones(2)
+        v_true = arm.jacobian(q) @ dq
+        _, v, _ = est.update(float(t), arm.fk(q), v_true)
+        if t > 10.0 / OMEGA + 1.0:
+            worst = max(worst, float(np.linalg.norm(v - v_true)))
+            vmax = max(vmax, float(np.linalg.norm(v_true)))
+    return worst / vmax
+
+
+def test_dirty_derivative_within_its_first_order_bound() -> None:
+    # v_hat = omega s / (s + omega) x: relative error |s / (s + omega)| <= SINE / OMEGA at the
+    # fundamental; x_m = d(q) has harmonics up to about 3 SINE, hence the factor 3
+    assert sine_run("dirty-derivative") <= 3 * SINE / OMEGA
+
+
+def test_high_gain_observer_within_its_second_order_bound() -> None:
+    # (s + omega)^3 observer: velocity error transfer s^2 (s + 3 omega) / (s + omega)^3,
+    # about 3 (SINE / OMEGA)^2; harmonics and forward Euler (omega h = 0.02) add a factor 3
+    assert sine_run("high-gain-observer") <= 3 * 3 * (SINE / OMEGA) ** 2 + 3 * OMEGA * H
+
+
+def test_finite_difference_within_half_a_sample_of_acceleration() -> None:
+    # backward difference: error about h / 2 |a|, relative h / 2 * (harmonic frequency)
+    assert sine_run("finite-difference") <= 0.5 * H * 3 * SINE * 1.5
+
+
+def test_oracle_is_exact() -> None:
+    assert sine_run("oracle") == 0.0
+
+
+def test_estimator_rejects_the_virtual_manipulator_name() -> None:
+    with pytest.raises(ValueError, match="velocity_source"):
+        Estimator("virtual-manipulator", 1.0, np.zeros(2))
+
+
+def test_comparison_runs_end_to_end(tmp_path: Path) -> None:
+    out = tmp_path / "cmp"
+    assert main(["compare", "paper", "--out", str(out), "--seeds", "2", "--t-end", "6",
+                 "--conditions", "ideal", "noise-1e-4", "--sources", "virtual-manipulator",
+                 "finite-difference", "high-gain-observer", "--workers", "2", "--quiet"]) == 0
+    with (out / "comparison.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 3 * 2 * 2
+    assert set(rows[0]) >= {"source", "condition", "seed", "sync_rms_m", "sync_peak_m",
+                            "velocity_rms_mps", "torque_rms_Nm", "torque_tv_Nm_per_s",
+                            "status"}
+    assert all(r["status"] == "ok" for r in rows)
+    fd = [float(r["torque_tv_Nm_per_s"]) for r in rows if r["source"] == "finite-difference"
+          and r["condition"] == "noise-1e-4"]
+    vm = [float(r["torque_tv_Nm_per_s"]) for r in rows if r["source"] == "virtual-manipulator"
+          and r["condition"] == "noise-1e-4"]
+    assert min(fd) > 3 * max(vm)  # differentiating noise chatters; the virtual one filters
+    md = (out / "comparison.md").read_text()
+    assert "**" in md and (out / "comparison.png").exists()
+    same_seed = [r for r in rows if r["seed"] == "0" and r["condition"] == "noise-1e-4"]
+    assert len({r["sync_rms_m"] for r in same_seed}) == 3
+    assert not math.isnan(float(rows[0]["sync_rms_m"]))
