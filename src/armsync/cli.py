@@ -35,70 +35,64 @@ EXAMPLES = """examples:
 """
 
 
+def _command(sub: argparse._SubParsersAction, name: str, help_text: str,
+             target: tuple[str, str] | None = ("scenario", "built-in scenario name or path to "
+                                                "a TOML scenario file"),
+             out_help: str = "output directory", quiet_help: str = "print nothing on success",
+             ) -> argparse.ArgumentParser:
+    """A subcommand with the common positional, ``--out`` and ``--quiet`` arguments."""
+    p = sub.add_parser(name, help=help_text, epilog=EXAMPLES,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    if target is not None:
+        p.add_argument(target[0], help=target[1])
+    p.add_argument("--out", required=True, type=Path, help=out_help)
+    p.add_argument("--quiet", action="store_true", help=quiet_help)
+    return p
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="armsync", description="Operational-space leader-follower synchronization of "
         "robot arms through a virtual velocity estimate (Kyrkjebø & Pettersen).",
         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="simulate a scenario and write figure, time series, metrics",
-                         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
-    run.add_argument("scenario", help="built-in scenario name or path to a TOML scenario file")
-    run.add_argument("--out", required=True, type=Path, help="output directory")
+    run = _command(sub, "run", "simulate a scenario and write figure, time series, metrics")
     run.add_argument("--mode", choices=("continuous", "sampled"),
                      help="override simulation.mode")
     run.add_argument("--rate", type=float, help="override simulation.sample_rate_hz [Hz]")
     run.add_argument("--follower", choices=FOLLOWER_LAWS,
                      help="override follower_control.law: the paper's (28), or (28) plus the "
                      "feed-forward M L1 dx_v (virtual-ff) or M L1 dx_m (oracle-ff, diagnosis)")
-    run.add_argument("--quiet", action="store_true", help="print nothing on success")
-    th = sub.add_parser("theory", help="gain design from Theorems 1-2, Lyapunov functions "
-                        "along a run", epilog=EXAMPLES,
-                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    th.add_argument("scenario", help="built-in scenario name or path to a TOML scenario file")
-    th.add_argument("--out", required=True, type=Path, help="output directory")
+    th = _command(sub, "theory", "gain design from Theorems 1-2, Lyapunov functions along a run")
     th.add_argument("--delta-v", type=float, default=0.01, help="ball radius for (16)-(17) [m]")
     th.add_argument("--delta-e", type=float, default=0.01, help="ball radius for (31)")
     th.add_argument("--ell", type=float, default=1.0, help="gain eigenvalue spread, >= 1")
     th.add_argument("--V-M", dest="V_M", type=float,
                     help="leader joint-speed bound (7) [rad/s]; default: the run's sup ||dq_m||")
     th.add_argument("--follower", choices=FOLLOWER_LAWS, help="override follower_control.law")
-    th.add_argument("--quiet", action="store_true", help="print nothing on success")
-    sw = sub.add_parser("sweep-gains", help="scale L1 = L2 = k I and report the empirical "
-                        "bounds", epilog=EXAMPLES,
-                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    sw.add_argument("scenario", help="built-in scenario name or path to a TOML scenario file")
-    sw.add_argument("--out", required=True, type=Path, help="output directory")
+    sw = _command(sub, "sweep-gains", "scale L1 = L2 = k I and report the empirical bounds")
     sw.add_argument("--k", type=float, nargs="+", help="gain scales (default 0.5 1 2 5 10 20)")
     sw.add_argument("--rules", nargs="+", choices=("fixed", "design"),
                     default=["fixed", "design"], help="K_p, K_d rules to sweep")
     sw.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                     help="parallel processes (default: all cores)")
     sw.add_argument("--follower", choices=FOLLOWER_LAWS, help="override follower_control.law")
-    sw.add_argument("--quiet", action="store_true", help="print nothing on success")
-    swp = sub.add_parser("sweep", help="run a sweep file (grid/list/random overrides x seeds), "
-                         "resumable", epilog=EXAMPLES,
-                         formatter_class=argparse.RawDescriptionHelpFormatter)
-    swp.add_argument("sweep", help="sweep file, or a built-in sweep name")
-    swp.add_argument("--out", required=True, type=Path, help="output directory (resumable)")
+    swp = _command(sub, "sweep", "run a sweep file (grid/list/random overrides x seeds), "
+                   "resumable", ("sweep", "sweep file, or a built-in sweep name"),
+                   "output directory (resumable)", "no progress bar or summary")
     swp.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                      help="local processes (default: all cores)")
     swp.add_argument("--scheduler", metavar="ADDRESS",
                      help="run on the Dask distributed scheduler at ADDRESS instead")
     swp.add_argument("--keep-results", action="store_true",
                      help="also keep every point's run files in OUT/runs/")
-    swp.add_argument("--quiet", action="store_true", help="no progress bar or summary")
-    cmp_ = sub.add_parser("compare", help="every leader-velocity source under sensing "
-                          "conditions, several seeds", epilog=EXAMPLES,
-                          formatter_class=argparse.RawDescriptionHelpFormatter)
-    cmp_.add_argument("scenario", help="built-in scenario name or path to a TOML scenario file")
-    cmp_.add_argument("--out", required=True, type=Path, help="output directory")
+    cmp_ = _command(sub, "compare", "every leader-velocity source under sensing conditions, "
+                    "several seeds")
     cmp_.add_argument("--seeds", type=int, default=3, help="seeds per condition (default 3)")
     cmp_.add_argument("--conditions", nargs="+", help="subset of the sensing conditions")
     cmp_.add_argument("--sources", nargs="+", help="subset of the velocity sources")
     cmp_.add_argument("--t-end", type=float, help="override simulation.t_end [s]")
     cmp_.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    cmp_.add_argument("--quiet", action="store_true", help="print nothing on success")
     sc = sub.add_parser("scenarios", help="list the built-in scenarios or print one",
                         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     sc.add_argument("--show", metavar="NAME", help="print the complete scenario file of NAME")

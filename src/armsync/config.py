@@ -21,6 +21,7 @@ import numpy as np
 
 from armsync.hardware import ActuatorSettings, PlantSettings, SafetySettings, SensorSettings
 from armsync.models.base import ArmModel, Array
+from armsync.models.planar2 import Planar2
 from armsync.path import TrapezoidalPath
 
 #: Points along the desired path checked for reachability before a run.
@@ -312,8 +313,7 @@ class Scenario:
             raise ValueError(f"sensors.rate_hz: {fs} Hz must be an integer multiple of the "
                              f"controller rate {self.simulation.sample_rate_hz} Hz")
         if self.plant.backend == "mujoco":
-            if type(self.leader).__name__ != "Planar2" or type(self.follower).__name__ != \
-                    "Planar2":
+            if not (isinstance(self.leader, Planar2) and isinstance(self.follower, Planar2)):
                 raise ValueError("plant.backend: 'mujoco' is generated for two-link arms only")
             ratio = 1.0 / fs / self.plant.timestep
             if abs(ratio - round(ratio)) > 1e-9 * ratio:

@@ -33,7 +33,7 @@ from typing import Literal
 
 import numpy as np
 
-from armsync.config import SOURCES  # noqa: E402,F401  (the names, defined with the config)
+from armsync.config import SOURCES
 from armsync.models.base import Array
 
 SourceName = Literal["virtual-manipulator", "oracle", "finite-difference", "dirty-derivative",
