@@ -13,8 +13,10 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from armsync.config import FOLLOWER_LAWS, Scenario
+from armsync.result import Result
 from armsync.scenario import ScenarioError, builtin_text, load_scenario, scenario_names
 
 EXIT_USAGE = 2
@@ -60,6 +62,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--mode", choices=("continuous", "sampled"),
                      help="override simulation.mode")
     run.add_argument("--rate", type=float, help="override simulation.sample_rate_hz [Hz]")
+    run.add_argument("--t-end", type=float, help="override simulation.t_end [s]")
     run.add_argument("--follower", choices=FOLLOWER_LAWS,
                      help="override follower_control.law: the paper's (28), or (28) plus the "
                      "feed-forward M L1 dx_v (virtual-ff) or M L1 dx_m (oracle-ff, diagnosis)")
@@ -70,6 +73,7 @@ def _parser() -> argparse.ArgumentParser:
     th.add_argument("--V-M", dest="V_M", type=float,
                     help="leader joint-speed bound (7) [rad/s]; default: the run's sup ||dq_m||")
     th.add_argument("--follower", choices=FOLLOWER_LAWS, help="override follower_control.law")
+    th.add_argument("--t-end", type=float, help="override simulation.t_end [s]")
     sw = _command(sub, "sweep-gains", "scale L1 = L2 = k I and report the empirical bounds")
     sw.add_argument("--k", type=float, nargs="+", help="gain scales (default 0.5 1 2 5 10 20)")
     sw.add_argument("--rules", nargs="+", choices=("fixed", "design"),
@@ -100,7 +104,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _with_overrides(sc: Scenario, mode: str | None, rate: float | None,
-                    law: str | None = None) -> Scenario:
+                    law: str | None = None, t_end: float | None = None) -> Scenario:
     if law is not None:
         sc = dataclasses.replace(sc, follower_control=dataclasses.replace(
             sc.follower_control, law=law))  # type: ignore[arg-type]
@@ -109,36 +113,58 @@ def _with_overrides(sc: Scenario, mode: str | None, rate: float | None,
         sim = dataclasses.replace(sim, mode=mode)  # type: ignore[arg-type]
     if rate is not None:
         sim = dataclasses.replace(sim, sample_rate_hz=rate)
+    if t_end is not None:
+        sim = dataclasses.replace(sim, t_end=t_end)
     return dataclasses.replace(sc, simulation=sim)
 
 
-def _summary(metrics: dict[str, object], out: Path) -> str:
-    err = metrics["errors"]
-    assert isinstance(err, dict)
-    lines = [f"scenario {metrics['scenario']}: status {metrics['status']}, "
-             f"t_end {metrics['t_end_s']:.3f} s, wall {metrics['wall_time_s']:.2f} s"]
+def _summary(metrics: dict[str, Any], out: Path, mode: str, files: list[str]) -> str:
+    """The one-screen summary printed at the end of ``armsync run``."""
+    err, (w0, w1) = metrics["errors"], metrics["window_s"]
+    lines = [f"{metrics['scenario']}: {metrics['status']}, {metrics['t_end_s']:.3f} s simulated "
+             f"({mode}) in {metrics['wall_time_s']:.2f} s"]
     if metrics["failure"]:
-        lines.append(f"  stopped: {metrics['failure']}")
-    lines.append("  error (window 5-25 s)      peak [m]     rms [m]   at 25 s [m]")
-    rows = (("sync", "x - x_m"), ("estimate", "x_v - x_m"), ("coordination", "x - x_v"))
-    for name, label in rows:
-        pos = err[name]["position"]
-        vals = [pos[k] for k in ("peak", "rms", "at_25")]
-        cells = "".join(f"{v:12.3e}" if v is not None else f"{'-':>12}" for v in vals)
-        lines.append(f"  {name:13s}{label:>11s}  {cells}")
-    lines.append(f"  settling |x - x_m|: {metrics['settling_time_s']}")
-    lines.append(f"  wrote {out}/figure2.png, timeseries.csv, metrics.json, scenario.toml")
+        f = metrics["failure"]
+        lines.append(f"  STOPPED at t = {f['t_s']:.4f} s ({f['arm']}): {f['reason']}; the data "
+                     "up to there is kept")
+    groups = [g for g in ("position", "orientation") if g in err["sync"]]
+    for group in groups:
+        unit = "m" if group == "position" else "rad"
+        lines.append(f"  {group + ' error [' + unit + ']':25s}{'peak':>11s}{'rms':>11s}"
+                     f"{'at end':>11s}   (peak, rms over [{w0:g}, {w1:g}] s)")
+        for name, label in (("sync", "x - x_m"), ("estimate", "x_v - x_m"),
+                            ("coordination", "x - x_v")):
+            vals = [err[name][group][k] for k in ("peak", "rms", "at_end")]
+            lines.append(f"    {name:13s}{label:>10s}" + "".join(_fmt(v, ".3e", 11)
+                                                             for v in vals))
+    settle = metrics["settling_time_s"]
+    lines.append("  |x - x_m| settles below " + ", ".join(
+        f"{k} at {v:.2f} s" if v is not None else f"{k}: not within the run"
+        for k, v in settle.items()))
+    tau = metrics["max_abs_joint_torque_Nm"]
+    lines.append("  max |torque| [N m]: " + "; ".join(
+        f"{arm} [{', '.join(f'{v:.4g}' for v in vals)}]" for arm, vals in tau.items()))
+    lines.append(f"  files in {out}/: {', '.join(files)}")
+    lines.append(f"  next: armsync report {out}   |   armsync animate {out}")
     return "\n".join(lines)
 
 
-def _run(args: argparse.Namespace) -> int:
+def _simulate(sc: Scenario, quiet: bool) -> Result:
+    """``simulate(sc)`` with a bar over simulated time (shown after 1 s unless quiet)."""
+    from armsync.progress import time_bar
     from armsync.simulator import simulate
 
-    sc = _with_overrides(load_scenario(args.scenario), args.mode, args.rate, args.follower)
-    result = simulate(sc)
-    result.save(args.out)
+    with time_bar(sc.simulation.t_end, sc.name, quiet) as progress:
+        return simulate(sc, progress)
+
+
+def _run(args: argparse.Namespace) -> int:
+    sc = _with_overrides(load_scenario(args.scenario), args.mode, args.rate, args.follower,
+                         args.t_end)
+    result = _simulate(sc, args.quiet)
+    files = [p.name for p in result.save(args.out).values()] + ["command.json"]
     if not args.quiet or result.status != "ok":
-        print(_summary(result.metrics(), args.out))
+        print(_summary(result.metrics(), args.out, sc.simulation.mode, files))
     return 0 if result.status == "ok" else EXIT_STOPPED
 
 
@@ -152,10 +178,9 @@ def _theory(args: argparse.Namespace) -> int:
     from armsync.analysis.stability import stability_report
     from armsync.atomic import write_text_atomic
     from armsync.plots import lyapunov_figure, save_figure
-    from armsync.simulator import simulate
 
-    sc = _with_overrides(load_scenario(args.scenario), None, None, args.follower)
-    result = simulate(sc)
+    sc = _with_overrides(load_scenario(args.scenario), None, None, args.follower, args.t_end)
+    result = _simulate(sc, args.quiet)
     report, series = stability_report(result, delta_v=args.delta_v, delta_e=args.delta_e,
                                       ell=args.ell, V_M=args.V_M)
     result.save(args.out)
@@ -184,9 +209,12 @@ def _sweep_gains(args: argparse.Namespace) -> int:
     from armsync.analysis.gain_sweep import COLUMNS, DEFAULT_KS, fitted_slopes, gain_sweep
     from armsync.atomic import write_text_atomic
     from armsync.plots import gain_sweep_figure, save_figure
+    from armsync.progress import count_bar
 
     sc = _with_overrides(load_scenario(args.scenario), None, None, args.follower)
-    rows = gain_sweep(sc, args.k or DEFAULT_KS, args.rules, workers=args.workers)
+    ks = args.k or DEFAULT_KS
+    with count_bar(len(ks) * len(args.rules), "sweep-gains", "run", args.quiet) as done:
+        rows = gain_sweep(sc, ks, args.rules, workers=args.workers, on_done=done)
     lines = [",".join(COLUMNS)]
     lines += [",".join("" if r[c] is None else str(r[c]) for c in COLUMNS) for r in rows]
     write_text_atomic(args.out / "gain_sweep.csv", "\n".join(lines) + "\n")
@@ -235,9 +263,13 @@ def _compare(args: argparse.Namespace) -> int:
     if args.t_end is not None:
         sc = dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation,
                                                                     t_end=args.t_end))
-    rows = compare(sc, sources=args.sources or SOURCES,
-                   conditions=args.conditions or tuple(CONDITIONS), seeds=args.seeds,
-                   workers=args.workers)
+    from armsync.progress import count_bar
+
+    sources, conditions = args.sources or SOURCES, args.conditions or tuple(CONDITIONS)
+    with count_bar(len(sources) * len(conditions) * args.seeds, "compare", "run",
+                   args.quiet) as done:
+        rows = compare(sc, sources=sources, conditions=conditions, seeds=args.seeds,
+                       workers=args.workers, on_done=done)
     lines = [",".join(COLUMNS)] + [",".join("" if r[c] is None else str(r[c]) for c in COLUMNS)
                                    for r in rows]
     write_text_atomic(args.out / "comparison.csv", "\n".join(lines) + "\n")
@@ -267,29 +299,60 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Subcommands whose ``--out`` directory gets a ``command.json`` (what made it).
+_PRODUCERS = ("run", "theory", "sweep-gains", "sweep", "compare")
+
+
+def _record_command(args: argparse.Namespace, argv: list[str], started: float,
+                    status: int) -> None:
+    """Write ``OUT/command.json``: the command line, directory, times, exit status."""
+    import datetime
+    import platform
+    import shlex
+    from importlib.metadata import version
+
+    from armsync.atomic import write_text_atomic
+
+    doc = {"command": shlex.join(["armsync", *argv]), "argv": ["armsync", *argv],
+           "cwd": os.getcwd(),
+           "started_utc": datetime.datetime.fromtimestamp(started, datetime.UTC).isoformat(
+               timespec="seconds"),
+           "wall_time_s": round(time.time() - started, 3), "exit_status": status,
+           "armsync": version("armsync"), "python": platform.python_version()}
+    write_text_atomic(args.out / "command.json", json.dumps(doc, indent=2) + "\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``armsync`` console script."""
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
+    started = time.time()
     try:
-        if args.command == "run":
-            return _run(args)
-        if args.command == "theory":
-            return _theory(args)
-        if args.command == "sweep-gains":
-            return _sweep_gains(args)
-        if args.command == "sweep":
-            return _sweep(args)
-        if args.command == "compare":
-            return _compare(args)
-        if args.show:
-            sys.stdout.write(builtin_text(args.show))
-        else:
-            for name in scenario_names():
-                print(f"{name:24s} {load_scenario(name).description}")
-        return 0
+        status = _dispatch(args)
     except (ScenarioError, ValueError) as exc:
         print(f"armsync: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    if args.command in _PRODUCERS and args.out.is_dir():
+        _record_command(args, argv, started, status)
+    return status
+
+
+def _scenarios(args: argparse.Namespace) -> int:
+    if args.show:
+        sys.stdout.write(builtin_text(args.show))
+    else:
+        for name in scenario_names():
+            print(f"{name:24s} {load_scenario(name).description}")
+    return 0
+
+
+_HANDLERS = {"run": _run, "theory": _theory, "sweep-gains": _sweep_gains, "sweep": _sweep,
+             "compare": _compare, "scenarios": _scenarios}
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    """Run the parsed subcommand; returns its exit status."""
+    return _HANDLERS[args.command](args)
 
 
 if __name__ == "__main__":

@@ -39,6 +39,21 @@ from armsync.models.base import ArmModel, Array
 from armsync.opspace import joint_acceleration
 from armsync.result import SIGNALS, ArmName, Failure, Result, Status, empty_signals
 
+#: ``progress(t)`` is told the simulated time reached [s], at most ~200 times a run.
+Progress = Callable[[float], None]
+
+
+class _Ticker:
+    """Calls ``progress(t)`` when ``t`` has advanced by 0.5 % of ``t_end`` (or at the end)."""
+
+    def __init__(self, progress: Progress | None, t_end: float) -> None:
+        self.progress, self.step, self.next = progress, 0.005 * t_end, 0.0
+
+    def __call__(self, t: float) -> None:
+        if self.progress is not None and t >= self.next:
+            self.next = t + self.step
+            self.progress(t)
+
 
 class LoopEval(NamedTuple):
     """All three laws evaluated at one instant."""
@@ -156,15 +171,18 @@ def _events(sc: Scenario) -> list[Callable[[float, Array], float]]:
     return events
 
 
-def _rhs_for(sc: Scenario, compiled: Any, phase: int) -> Callable[[float, Array], Array]:
+def _rhs_for(sc: Scenario, compiled: Any, phase: int, tick: _Ticker
+             ) -> Callable[[float, Array], Array]:
     """The right-hand side on one path segment: compiled kernel or numpy."""
     if compiled is not None:
         kern, PL, PF, PC = compiled
 
         def fun(t: float, y: Array) -> Array:
+            tick(t)
             return kern.rhs(t, y, phase, PL, PF, PC)
     else:
         def fun(t: float, y: Array) -> Array:
+            tick(t)
             return closed_loop_rhs(sc, t, y, phase)
     return fun
 
@@ -181,7 +199,8 @@ def _compiled_loop(sc: Scenario) -> Any:
     return K, pack_leader(sc), pack_follower(sc), pack_plant(sc)
 
 
-def _continuous(sc: Scenario, signals: dict[str, Array]) -> tuple[int, Failure | None]:
+def _continuous(sc: Scenario, signals: dict[str, Array], tick: _Ticker
+                ) -> tuple[int, Failure | None]:
     """Integrate the continuous loop; returns the number of samples filled and the failure."""
     st = sc.simulation
     grid = sample_times(sc)
@@ -196,7 +215,7 @@ def _continuous(sc: Scenario, signals: dict[str, Array]) -> tuple[int, Failure |
         lo = filled
         hi = int(np.searchsorted(grid, b, side="right"))
         t_eval = np.union1d(grid[lo:hi], [b])
-        sol = solve_ivp(_rhs_for(sc, compiled, phase), (a, b), y, method=st.method,
+        sol = solve_ivp(_rhs_for(sc, compiled, phase, tick), (a, b), y, method=st.method,
                         t_eval=t_eval, rtol=st.rtol, atol=st.atol, events=events)
         # sol.t holds the grid points reached (up to an event) and possibly b off-grid
         n_new = min(int(np.searchsorted(sol.t, grid[hi - 1], side="right")) if hi > lo else 0,
@@ -277,7 +296,8 @@ def _check_block(sc: Scenario, arm: ArmName, model: ArmModel, t: float, block: A
     return None
 
 
-def _sampled(sc: Scenario, signals: dict[str, Array]) -> tuple[int, Failure | None]:
+def _sampled(sc: Scenario, signals: dict[str, Array], tick: _Ticker
+             ) -> tuple[int, Failure | None]:
     """Sampled-data loop driving :class:`~armsync.controller.SyncController`.
 
     Returns the number of samples filled and the failure, if any.
@@ -286,7 +306,7 @@ def _sampled(sc: Scenario, signals: dict[str, Array]) -> tuple[int, Failure | No
 
     backend = resolve_backend(sc, sc.simulation.backend)
     if sc.realistic:
-        return _sampled_hardware(sc, signals)
+        return _sampled_hardware(sc, signals, tick=tick)
     if backend == "numba":
         return _sampled_compiled(sc, signals)
     st = sc.simulation
@@ -297,6 +317,7 @@ def _sampled(sc: Scenario, signals: dict[str, Array]) -> tuple[int, Failure | No
     w = np.concatenate([y[0:2 * n], y[4 * n:6 * n]])
     for k, t in enumerate(grid):
         t = float(t)
+        tick(t)
         q_m, dq_m, q, dq = w[0:n], w[n:2 * n], w[2 * n:3 * n], w[3 * n:4 * n]
         failure = (_check_block(sc, "leader", sc.leader, t, w[0:2 * n])
                    or _check_block(sc, "follower", sc.follower, t, w[2 * n:4 * n]))
@@ -335,7 +356,8 @@ HARDWARE_SIGNALS = ("q_m_meas", "dq_m_meas", "q_meas", "dq_meas", "tau_m_cmd", "
 
 
 def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
-                      hardware: dict[str, Any] | None = None) -> tuple[int, Failure | None]:
+                      hardware: dict[str, Any] | None = None, tick: _Ticker | None = None
+                      ) -> tuple[int, Failure | None]:
     """The sampled-data loop with a plant backend, sensors and actuators in between.
 
     Per controller sample ``t_k``: each controller reads the newest sensor sample that
@@ -380,8 +402,10 @@ def _sampled_hardware(sc: Scenario, signals: dict[str, Array],
     for arm, plant in plants.items():  # the first samples, at t = 0
         sensors[arm].sample(0.0, plant.q, plant.dq)
     filled, failure = grid.size, None
+    tick = tick or _Ticker(None, st.t_end)
     for k, t in enumerate(grid):
         t = float(t)
+        tick(t)
         pm, pf = plants["leader"], plants["follower"]
         failure = (_check_block(sc, "leader", sc.leader, t, np.concatenate([pm.q, pm.dq]))
                    or _check_block(sc, "follower", sc.follower, t, np.concatenate([pf.q, pf.dq])))
@@ -507,19 +531,26 @@ def _sampled_compiled(sc: Scenario, signals: dict[str, Array]) -> tuple[int, Fai
     return filled, Failure(_ARM_NAMES[arm], float(grid[filled]), _FAIL_REASONS[code])
 
 
-def simulate(sc: Scenario) -> Result:
-    """Run ``sc`` in its configured mode and return the sampled result."""
+def simulate(sc: Scenario, progress: Progress | None = None) -> Result:
+    """Run ``sc`` in its configured mode and return the sampled result.
+
+    ``progress(t)``, if given, is called with the simulated time reached, about 200 times
+    a run (the compiled sampled loop reports only its end).
+    """
     n_samples = sc.simulation.n_samples
     signals = empty_signals(n_samples, sc.leader.n)
     start = time.perf_counter()
     hardware: dict[str, Any] = {}
+    tick = _Ticker(progress, sc.simulation.t_end)
     with np.errstate(all="ignore"):
         if sc.simulation.mode == "continuous":
-            filled, failure = _continuous(sc, signals)
+            filled, failure = _continuous(sc, signals, tick)
         elif sc.realistic:
-            filled, failure = _sampled_hardware(sc, signals, hardware)
+            filled, failure = _sampled_hardware(sc, signals, hardware, tick)
         else:
-            filled, failure = _sampled(sc, signals)
+            filled, failure = _sampled(sc, signals, tick)
+    if progress is not None:
+        progress(float(sample_times(sc)[max(filled - 1, 0)]))
     wall = time.perf_counter() - start
     result = Result(sc, sample_times(sc), signals, _status_of(failure), failure, wall,
                     _versions(), hardware)

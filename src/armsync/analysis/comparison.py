@@ -8,8 +8,7 @@ every source follow :func:`armsync.control.estimators.bandwidth_of` (equal bandw
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -17,6 +16,7 @@ import numpy as np
 from armsync.analysis.metrics import WINDOW_S
 from armsync.config import SOURCES, Scenario
 from armsync.hardware import SensorSettings
+from armsync.parallel import map_ordered
 from armsync.result import Result
 
 #: The sensing conditions of the comparison (name -> sensor settings without the seed).
@@ -68,18 +68,19 @@ def _run(args: tuple[Scenario, str, str, int]) -> dict[str, Any]:
 
 def compare(sc: Scenario, *, sources: Sequence[str] = SOURCES,
             conditions: Sequence[str] = tuple(CONDITIONS), seeds: int = 3,
-            workers: int = 1) -> list[dict[str, Any]]:
-    """All rows, in the order source x condition x seed (independent of ``workers``)."""
+            workers: int = 1, on_done: Callable[[], None] | None = None
+            ) -> list[dict[str, Any]]:
+    """All rows, in the order source x condition x seed (independent of ``workers``).
+
+    ``on_done()`` is called after each run (for a progress bar).
+    """
     for c in conditions:
         if c not in CONDITIONS:
             raise ValueError(f"condition: unknown {c!r}; known: {', '.join(CONDITIONS)}")
     jobs = [(sc, s, c, seed) for s in sources for c in conditions for seed in range(seeds)]
     for job in jobs[:1]:
         variant(*job)  # reject bad input before running
-    if workers <= 1:
-        return [_run(j) for j in jobs]
-    with ProcessPoolExecutor(workers) as pool:
-        return list(pool.map(_run, jobs))
+    return map_ordered(_run, jobs, workers, on_done)
 
 
 def medians(rows: Sequence[dict[str, Any]], column: str) -> dict[tuple[str, str], float]:

@@ -14,14 +14,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable, Sequence
 from typing import Any, Literal
 
 import numpy as np
 
 from armsync.analysis.theory import opspace_bounds_on_path
 from armsync.config import FollowerGains, Scenario, VirtualGains
+from armsync.parallel import map_ordered
 from armsync.result import Result
 from armsync.simulator import simulate
 
@@ -89,19 +89,17 @@ def _run_point(args: tuple[Scenario, float, Rule]) -> dict[str, Any]:
 
 
 def gain_sweep(sc: Scenario, ks: Sequence[float] = DEFAULT_KS,
-               rules: Sequence[Rule] = RULES, *, workers: int = 1) -> list[dict[str, Any]]:
+               rules: Sequence[Rule] = RULES, *, workers: int = 1,
+               on_done: Callable[[], None] | None = None) -> list[dict[str, Any]]:
     """Run every ``(k, rule)`` point; rows in the order of ``rules`` then ``ks``.
 
     Scenarios are validated before anything runs. ``workers > 1`` uses a process pool;
-    the rows do not depend on the number of workers.
+    the rows do not depend on the number of workers. ``on_done()`` follows each point.
     """
     points = [(sc, float(k), rule) for rule in rules for k in ks]
     for _, k, rule in points:
         scaled_scenario(sc, k, rule)  # reject bad input before any run
-    if workers <= 1:
-        return [_run_point(p) for p in points]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(_run_point, points))
+    return map_ordered(_run_point, points, workers, on_done)
 
 
 def fitted_slopes(rows: Sequence[dict[str, Any]], column: str) -> dict[str, float | None]:

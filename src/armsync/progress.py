@@ -1,0 +1,41 @@
+"""Progress bars for the command line (tqdm on stderr, shown only after one second)."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+from tqdm import tqdm
+
+#: Seconds a task must run before its bar appears: short commands stay silent.
+DELAY_S = 1.0
+
+
+@contextmanager
+def count_bar(total: int, desc: str, unit: str, quiet: bool) -> Iterator[Callable[[], None]]:
+    """A bar over ``total`` items; yields ``done()`` to call once per finished item."""
+    bar = tqdm(total=total, desc=desc, unit=unit, delay=DELAY_S, disable=quiet,
+               file=sys.stderr, dynamic_ncols=True, leave=False)
+    try:
+        yield lambda: bar.update(1)
+    finally:
+        bar.close()
+
+
+@contextmanager
+def time_bar(t_end: float, desc: str, quiet: bool) -> Iterator[Callable[[float], None]]:
+    """A bar over simulated time ``[0, t_end]``; yields ``progress(t)``."""
+    bar = tqdm(total=t_end, desc=desc, unit="s", delay=DELAY_S, disable=quiet,
+               file=sys.stderr, dynamic_ncols=True, leave=False,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| t = {n:.2f}/{total:.2f} s "
+                          "simulated [{elapsed}<{remaining}]")
+
+    def progress(t: float) -> None:
+        t = min(max(t, bar.n), t_end)
+        bar.update(t - bar.n)
+
+    try:
+        yield progress
+    finally:
+        bar.close()
