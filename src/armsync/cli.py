@@ -32,6 +32,8 @@ EXAMPLES = """examples:
   armsync sweep paper-initial-conditions --out out/ics   # a built-in sweep, all cores
   armsync sweep my_sweep.toml --out out/s --scheduler tcp://host:8786   # on Dask
   armsync compare paper --out out/compare          # velocity sources x sensing conditions
+  armsync report out/paper                          # out/paper/report.html, one offline page
+  armsync animate out/paper                         # out/paper/animation.gif (+ .mp4)
   armsync scenarios                                 # list the built-in scenarios
   armsync scenarios --show paper > my_scenario.toml # a complete file to start from
 """
@@ -97,6 +99,21 @@ def _parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--sources", nargs="+", help="subset of the velocity sources")
     cmp_.add_argument("--t-end", type=float, help="override simulation.t_end [s]")
     cmp_.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    rep = sub.add_parser("report", help="one self-contained HTML page (DIR/report.html) of "
+                         "any output directory: run, theory, compare, sweep-gains, sweep",
+                         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    rep.add_argument("dir", type=Path, help="an output directory of another armsync command")
+    rep.add_argument("--quiet", action="store_true", help="print nothing on success")
+    ani = sub.add_parser("animate", help="DIR/animation.gif (and .mp4 where ffmpeg is "
+                         "available) of leader, virtual ghost and follower of a run",
+                         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ani.add_argument("dir", type=Path, help="an output directory of armsync run or theory")
+    ani.add_argument("--fps", type=float, default=25.0, help="frames per second (default 25)")
+    ani.add_argument("--speed", type=float, default=2.0,
+                     help="simulated seconds per second of video (default 2)")
+    ani.add_argument("--max-frames", type=int, help="cap on the number of frames")
+    ani.add_argument("--no-mp4", action="store_true", help="write the GIF only")
+    ani.add_argument("--quiet", action="store_true", help="no progress bar, print nothing")
     sc = sub.add_parser("scenarios", help="list the built-in scenarios or print one",
                         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     sc.add_argument("--show", metavar="NAME", help="print the complete scenario file of NAME")
@@ -337,6 +354,28 @@ def main(argv: list[str] | None = None) -> int:
     return status
 
 
+def _report(args: argparse.Namespace) -> int:
+    from armsync.report import build_report
+
+    path = build_report(args.dir)
+    if not args.quiet:
+        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, opens offline)")
+    return 0
+
+
+def _animate(args: argparse.Namespace) -> int:
+    from armsync.animate import animate, frame_count
+    from armsync.progress import count_bar
+
+    total = frame_count(args.dir, fps=args.fps, speed=args.speed, max_frames=args.max_frames)
+    with count_bar(total, "animate", "frame", args.quiet) as done:
+        paths = animate(args.dir, fps=args.fps, speed=args.speed, max_frames=args.max_frames,
+                        mp4=not args.no_mp4, progress=lambda i, n: done())
+    if not args.quiet:
+        print("wrote " + ", ".join(str(p) for p in paths.values()) + f" ({total} frames)")
+    return 0
+
+
 def _scenarios(args: argparse.Namespace) -> int:
     if args.show:
         sys.stdout.write(builtin_text(args.show))
@@ -347,7 +386,8 @@ def _scenarios(args: argparse.Namespace) -> int:
 
 
 _HANDLERS = {"run": _run, "theory": _theory, "sweep-gains": _sweep_gains, "sweep": _sweep,
-             "compare": _compare, "scenarios": _scenarios}
+             "compare": _compare, "report": _report, "animate": _animate,
+             "scenarios": _scenarios}
 
 
 def _dispatch(args: argparse.Namespace) -> int:

@@ -31,6 +31,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import sys
 import time
 import tomllib
 import traceback
@@ -302,7 +303,7 @@ def run_sweep(sweep: Sweep, out: Path, *, workers: int = 1, scheduler: str | Non
         from tqdm import tqdm
 
         bar = tqdm(total=len(sweep.points), initial=len(sweep.points) - len(todo),
-                   desc=sweep.name, unit="pt")
+                   desc=sweep.name, unit="pt", delay=1.0, file=sys.stderr, leave=False)
     failed = 0
     t0 = time.perf_counter()
     for row in _iter_results(sweep, todo, workers, scheduler, keep):

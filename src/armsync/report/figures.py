@@ -1,0 +1,163 @@
+"""Interactive (plotly) figures of an output directory; every one zooms and pans."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import plotly.graph_objects as go
+from plotly.subplots import make_subplots
+
+from armsync.models.base import Array
+
+#: Most points per trace; longer series are strided (the PNG figures keep every sample).
+MAX_POINTS = 6000
+
+#: The error pairs of the paper (Sect. 6), by the metric name.
+PAIRS = (("sync", "x", "x_m", "x - x_m"), ("estimate", "x_v", "x_m", "x_v - x_m"),
+         ("coordination", "x", "x_v", "x - x_v"))
+
+_LOG_BUTTONS = [dict(type="buttons", direction="right", x=1.0, y=1.12, xanchor="right",
+                     buttons=[dict(label=scale, method="relayout", args=["yaxis.type", scale])
+                              for scale in ("linear", "log")])]
+
+
+def _stride(n: int) -> int:
+    return max(1, math.ceil(n / MAX_POINTS))
+
+
+def _groups(signals: dict[str, Array]) -> list[tuple[str, slice, str]]:
+    """Position and, for 3- or 6-coordinate runs, orientation columns of ``x``."""
+    m = signals["x_m"].shape[1]
+    if m == 6:
+        return [("position", slice(0, 3), "m"), ("orientation", slice(3, 6), "rad")]
+    return [("position", slice(0, min(m, 2)), "m")] + (
+        [("orientation", slice(2, 3), "rad")] if m == 3 else [])
+
+
+def _layout(fig: go.Figure, title: str, y_title: str, x_title: str = "t [s]") -> go.Figure:
+    fig.update_layout(title=title, template="plotly_white", hovermode="x unified",
+                      margin=dict(l=60, r=20, t=60, b=50), height=420,
+                      legend=dict(orientation="h", y=-0.2))
+    fig.update_xaxes(title_text=x_title)
+    fig.update_yaxes(title_text=y_title)
+    return fig
+
+
+def error_norms(signals: dict[str, Array]) -> list[go.Figure]:
+    """‖x − x_m‖, ‖x_v − x_m‖, ‖x − x_v‖ against time, per coordinate group."""
+    t = signals["t"]
+    k = _stride(t.size)
+    figs = []
+    for group, part, unit in _groups(signals):
+        fig = go.Figure()
+        for name, a, b, label in PAIRS:
+            norm = np.linalg.norm(signals[a][:, part] - signals[b][:, part], axis=1)
+            fig.add_trace(go.Scatter(x=t[::k], y=norm[::k], name=f"{name}: |{label}|",
+                                     mode="lines"))
+        _layout(fig, f"{group} error norms (zoom: drag; reset: double-click)", f"[{unit}]")
+        fig.update_layout(updatemenus=_LOG_BUTTONS)
+        figs.append(fig)
+    return figs
+
+
+def error_components(signals: dict[str, Array]) -> go.Figure:
+    """The rows of the paper's Figure 2 (position components of each error pair)."""
+    t = signals["t"]
+    k = _stride(t.size)
+    part = _groups(signals)[0][1]
+    fig = make_subplots(rows=3, cols=1, shared_xaxes=True, vertical_spacing=0.06,
+                        subplot_titles=[label for *_, label in PAIRS])
+    for row, (_, a, b, _label) in enumerate(PAIRS, start=1):
+        diff = signals[a][:, part] - signals[b][:, part]
+        for i in range(diff.shape[1]):
+            fig.add_trace(go.Scatter(x=t[::k], y=diff[::k, i], mode="lines",
+                                     name=f"{a} - {b}, component {i + 1}"), row=row, col=1)
+    _layout(fig, "position error components (Figure 2, left column)", "[m]")
+    fig.update_xaxes(title_text=None)
+    fig.update_xaxes(title_text="t [s]", row=3, col=1)
+    fig.update_layout(height=700, hovermode="x")
+    return fig
+
+
+def tip_paths(signals: dict[str, Array]) -> go.Figure:
+    """The tips of leader, virtual manipulator and follower, and the desired path (x-y)."""
+    k = _stride(signals["t"].size)
+    fig = go.Figure()
+    for name, label, dash in (("x_d", "desired x_d", "dot"), ("x_m", "leader x_m", "solid"),
+                              ("x_v", "virtual x_v", "dash"), ("x", "follower x", "solid")):
+        xy = signals[name]
+        fig.add_trace(go.Scatter(x=xy[::k, 0], y=xy[::k, 1], mode="lines", name=label,
+                                 line=dict(dash=dash)))
+    _layout(fig, "tip paths in the x-y plane", "y [m]", "x [m]")
+    fig.update_layout(hovermode="closest")
+    fig.update_yaxes(scaleanchor="x", scaleratio=1)
+    return fig
+
+
+def torques(signals: dict[str, Array]) -> go.Figure:
+    """Joint torques of leader and follower."""
+    t = signals["t"]
+    k = _stride(t.size)
+    fig = go.Figure()
+    for name, arm in (("tau_m", "leader"), ("tau", "follower")):
+        for i in range(signals[name].shape[1]):
+            fig.add_trace(go.Scatter(x=t[::k], y=signals[name][::k, i], mode="lines",
+                                     name=f"{arm} joint {i + 1}"))
+    return _layout(fig, "joint torques", "[N m]")
+
+
+def comparison_bars(rows: Sequence[dict[str, Any]]) -> go.Figure:
+    """Median RMS sync error per velocity source and sensing condition (log scale)."""
+    sources = list(dict.fromkeys(r["source"] for r in rows))
+    conditions = list(dict.fromkeys(r["condition"] for r in rows))
+    fig = go.Figure()
+    for s in sources:
+        med = []
+        for c in conditions:
+            vals = [r["sync_rms_m"] for r in rows if r["source"] == s and r["condition"] == c
+                    and r["status"] == "ok" and isinstance(r["sync_rms_m"], float)]
+            med.append(float(np.median(vals)) if vals else None)
+        fig.add_trace(go.Bar(x=conditions, y=med, name=s))
+    _layout(fig, "median RMS |x - x_m| over seeds", "[m]", "sensing condition")
+    fig.update_layout(barmode="group", hovermode="closest")
+    fig.update_yaxes(type="log")
+    return fig
+
+
+def gain_sweep_lines(rows: Sequence[dict[str, Any]]) -> go.Figure:
+    """Empirical bounds against the gain scale k, per K_p/K_d rule (log-log)."""
+    fig = go.Figure()
+    for rule in dict.fromkeys(r["kp_kd_rule"] for r in rows):
+        pts = [r for r in rows if r["kp_kd_rule"] == rule]
+        for col, label in (("bound_estimate_m", "sup |x_v - x_m|"),
+                           ("bound_sync_m", "sup |x - x_m|")):
+            fig.add_trace(go.Scatter(x=[r["k"] for r in pts], y=[r[col] for r in pts],
+                                     mode="lines+markers", name=f"{rule}: {label}"))
+    _layout(fig, "empirical bounds against the gain scale", "[m]", "k (L1 = L2 = k I)")
+    fig.update_xaxes(type="log")
+    fig.update_yaxes(type="log")
+    fig.update_layout(hovermode="closest")
+    return fig
+
+
+def sweep_scatter(rows: Sequence[dict[str, Any]], metric: str) -> list[go.Figure]:
+    """``metric`` against each swept parameter that is a number (one figure each)."""
+    figs = []
+    for col in [c for c in (rows[0] if rows else {}) if c.startswith("override.")]:
+        xs, ys = [], []
+        for r in rows:
+            try:
+                xs.append(float(r[col]))
+            except (TypeError, ValueError):
+                break
+            ys.append(r.get(metric))
+        else:
+            fig = go.Figure(go.Scatter(x=xs, y=ys, mode="markers", name=metric))
+            _layout(fig, f"{metric} against {col.removeprefix('override.')}", "[m]",
+                    col.removeprefix("override."))
+            fig.update_layout(hovermode="closest")
+            figs.append(fig)
+    return figs

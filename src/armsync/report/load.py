@@ -1,0 +1,107 @@
+"""Reading an output directory: which kind it is and what it holds."""
+
+from __future__ import annotations
+
+import csv
+import json
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from armsync.models.base import Array
+
+Kind = Literal["run", "theory", "comparison", "gain-sweep", "sweep"]
+
+#: The file that marks each kind of output directory, in the order they are tried.
+MARKERS: tuple[tuple[Kind, str], ...] = (
+    ("theory", "stability.json"), ("run", "metrics.json"), ("comparison", "comparison.csv"),
+    ("gain-sweep", "gain_sweep.csv"), ("sweep", "sweep.json"))
+
+
+@dataclass(frozen=True)
+class OutputDir:
+    """Everything a report shows of one output directory."""
+
+    path: Path
+    kind: Kind
+    command: dict[str, Any] | None
+    versions: dict[str, str]
+    scenario: dict[str, Any] | None
+    metrics: dict[str, Any] | None
+    signals: dict[str, Array] = field(default_factory=dict)
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    extra: dict[str, Any] = field(default_factory=dict)
+    images: list[Path] = field(default_factory=list)
+
+
+def _json(path: Path) -> Any:
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def read_timeseries(path: Path) -> dict[str, Array]:
+    """``timeseries.csv`` as named signals: ``t`` of shape ``(N,)``, others ``(N, k)``."""
+    with path.open() as f:
+        header = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    out: dict[str, Array] = {"t": data[:, 0]}
+    groups: dict[str, list[int]] = {}
+    for i, col in enumerate(header[1:], start=1):
+        groups.setdefault(col.rsplit("_", 1)[0], []).append(i)
+    for name, idx in groups.items():
+        out[name] = data[:, idx]
+    return out
+
+
+def _csv_rows(path: Path) -> list[dict[str, Any]]:
+    def value(text: str) -> Any:
+        try:
+            return float(text)
+        except ValueError:
+            return text or None
+
+    with path.open(newline="") as f:
+        return [{k: value(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def _kind(path: Path) -> Kind:
+    for kind, marker in MARKERS:
+        if (path / marker).is_file():
+            return kind
+    names = ", ".join(m for _, m in MARKERS)
+    raise ValueError(f"DIR: {path} is not an armsync output directory (none of {names})")
+
+
+def load_output_dir(path: Path) -> OutputDir:
+    """Read ``path`` (a run, theory, comparison, gain-sweep or sweep directory)."""
+    if not path.is_dir():
+        raise ValueError(f"DIR: {path} is not a directory")
+    kind = _kind(path)
+    scen = path / "scenario.toml"
+    scenario = tomllib.loads(scen.read_text()) if scen.is_file() else None
+    signals: dict[str, Array] = {}
+    rows: list[dict[str, Any]] = []
+    extra: dict[str, Any] = {}
+    if kind in ("run", "theory"):
+        ts = path / "timeseries.csv"
+        if not ts.is_file():
+            raise ValueError(f"DIR: {path} has metrics.json but no timeseries.csv")
+        signals = read_timeseries(ts)
+        extra["stability"] = _json(path / "stability.json")
+    elif kind == "comparison":
+        rows = _csv_rows(path / "comparison.csv")
+    elif kind == "gain-sweep":
+        rows = _csv_rows(path / "gain_sweep.csv")
+        extra["gain_sweep"] = _json(path / "gain_sweep.json")
+    else:
+        import pyarrow.parquet as pq
+
+        table = path / "results.parquet"
+        rows = pq.read_table(table).to_pylist() if table.is_file() else []
+        extra["sweep"] = _json(path / "sweep.json")
+        extra["timings"] = _json(path / "timings.json")
+    images = sorted(p for p in path.iterdir() if p.suffix in (".png", ".gif"))
+    return OutputDir(path, kind, _json(path / "command.json"), _json(path / "versions.json") or {},
+                     scenario, _json(path / "metrics.json"), signals, rows, extra, images)
