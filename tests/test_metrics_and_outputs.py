@@ -116,8 +116,26 @@ def test_scenarios_command_lists_and_shows(capsys: pytest.CaptureFixture[str]) -
     assert main(["scenarios"]) == 0
     listing = capsys.readouterr().out
     assert "paper-approx-model" in listing and "paper-torque-drive" in listing
-    assert main(["scenarios", "--show", "paper"]) == 0
-    assert "[follower_control]" in capsys.readouterr().out
+    assert main(["scenarios", "--show", "paper", "--as-written"]) == 0
+    assert "GUESS" in capsys.readouterr().out  # the built-in file with its comments
+
+
+@pytest.mark.parametrize("name", ["paper", "paper-realistic", "z1-to-ur5"])
+def test_scenarios_show_prints_a_complete_file_that_round_trips(
+        name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import tomllib
+
+    from armsync.scenario import load_scenario, to_toml
+
+    assert main(["scenarios", "--show", name]) == 0
+    text = capsys.readouterr().out
+    for table in ("leader", "follower", "path", "leader_control", "virtual",
+                  "follower_control", "initial", "simulation", "plant", "sensors",
+                  "actuators", "safety"):
+        assert f"[{table}]" in text, table
+    (tmp_path / "s.toml").write_text(text)
+    assert to_toml(load_scenario(tmp_path / "s.toml")) == to_toml(load_scenario(name))
+    assert "base" not in tomllib.loads(text)
 
 
 def test_mode_override_from_the_command_line(tmp_path: Path) -> None:

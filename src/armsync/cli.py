@@ -39,18 +39,33 @@ EXAMPLES = """examples:
 """
 
 
+def _examples(name: str) -> str:
+    """The lines of :data:`EXAMPLES` for subcommand ``name``."""
+    lines = [ln for ln in EXAMPLES.splitlines()[1:] if ln.split()[1:2] == [name]]
+    return "examples:\n" + "\n".join(lines) + "\n\nall commands: armsync --help\n"
+
+
 def _command(sub: argparse._SubParsersAction, name: str, help_text: str,
              target: tuple[str, str] | None = ("scenario", "built-in scenario name or path to "
                                                 "a TOML scenario file"),
              out_help: str = "output directory", quiet_help: str = "print nothing on success",
              ) -> argparse.ArgumentParser:
     """A subcommand with the common positional, ``--out`` and ``--quiet`` arguments."""
-    p = sub.add_parser(name, help=help_text, epilog=EXAMPLES,
+    p = sub.add_parser(name, help=help_text, epilog=_examples(name),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     if target is not None:
         p.add_argument(target[0], help=target[1])
     p.add_argument("--out", required=True, type=Path, help=out_help)
     p.add_argument("--quiet", action="store_true", help=quiet_help)
+    return p
+
+
+def _on_dir(sub: argparse._SubParsersAction, name: str, help_text: str
+            ) -> argparse.ArgumentParser:
+    """A subcommand that works on an existing output directory ``dir``."""
+    p = sub.add_parser(name, help=help_text, epilog=_examples(name),
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("dir", type=Path, help="an output directory of another armsync command")
     return p
 
 
@@ -99,15 +114,11 @@ def _parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--sources", nargs="+", help="subset of the velocity sources")
     cmp_.add_argument("--t-end", type=float, help="override simulation.t_end [s]")
     cmp_.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    rep = sub.add_parser("report", help="one self-contained HTML page (DIR/report.html) of "
-                         "any output directory: run, theory, compare, sweep-gains, sweep",
-                         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
-    rep.add_argument("dir", type=Path, help="an output directory of another armsync command")
+    rep = _on_dir(sub, "report", "one self-contained HTML page (DIR/report.html) of any "
+                  "output directory: run, theory, compare, sweep-gains, sweep")
     rep.add_argument("--quiet", action="store_true", help="print nothing on success")
-    ani = sub.add_parser("animate", help="DIR/animation.gif (and .mp4 where ffmpeg is "
-                         "available) of leader, virtual ghost and follower of a run",
-                         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ani.add_argument("dir", type=Path, help="an output directory of armsync run or theory")
+    ani = _on_dir(sub, "animate", "DIR/animation.gif (and .mp4 where ffmpeg is available) "
+                  "of leader, virtual ghost and follower of a run")
     ani.add_argument("--fps", type=float, default=25.0, help="frames per second (default 25)")
     ani.add_argument("--speed", type=float, default=2.0,
                      help="simulated seconds per second of video (default 2)")
@@ -115,8 +126,12 @@ def _parser() -> argparse.ArgumentParser:
     ani.add_argument("--no-mp4", action="store_true", help="write the GIF only")
     ani.add_argument("--quiet", action="store_true", help="no progress bar, print nothing")
     sc = sub.add_parser("scenarios", help="list the built-in scenarios or print one",
-                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
-    sc.add_argument("--show", metavar="NAME", help="print the complete scenario file of NAME")
+                        epilog=_examples("scenarios"),
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    sc.add_argument("--show", metavar="NAME", help="print a complete scenario file of NAME: "
+                    "every field with its value (schema: docs/scenarios.md)")
+    sc.add_argument("--as-written", action="store_true",
+                    help="with --show: the built-in file as written, with its comments")
     return p
 
 
@@ -355,9 +370,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from armsync.report import build_report
+    from armsync.progress import count_bar
+    from armsync.report import STEPS, build_report
 
-    path = build_report(args.dir)
+    with count_bar(STEPS, "report", "step", args.quiet) as done:
+        path = build_report(args.dir, done)
     if not args.quiet:
         print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, opens offline)")
     return 0
@@ -376,9 +393,23 @@ def _animate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _complete_file(name: str) -> str:
+    """The built-in scenario ``name`` with every field written out, ready to edit."""
+    from armsync.scenario import to_toml
+
+    first = builtin_text(name).splitlines()[0]
+    head = first + "\n" if first.startswith("#") else ""
+    return (f"{head}# Complete scenario file of the built-in {name!r}: every field, with the "
+            f"value it uses\n# (defaults included; docs/scenarios.md describes each). Edit, "
+            f"then: armsync run FILE --out DIR.\n# Or keep only what you change and add "
+            f'base = "{name}" at the top to inherit the rest.\n\n'
+            + to_toml(load_scenario(name)))
+
+
 def _scenarios(args: argparse.Namespace) -> int:
     if args.show:
-        sys.stdout.write(builtin_text(args.show))
+        sys.stdout.write(builtin_text(args.show) if args.as_written else
+                         _complete_file(args.show))
     else:
         for name in scenario_names():
             print(f"{name:24s} {load_scenario(name).description}")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import datetime
 import platform
+from collections.abc import Callable
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
@@ -159,16 +160,28 @@ def _subtitle(d: OutputDir) -> str:
     return "<br>".join(parts)
 
 
-def build_report(directory: str | Path) -> Path:
-    """Write ``directory/report.html`` (atomically) and return its path."""
+#: Steps :func:`build_report` reports through ``on_step`` (for a progress bar).
+STEPS = 3
+
+
+def build_report(directory: str | Path, on_step: Callable[[], None] | None = None) -> Path:
+    """Write ``directory/report.html`` (atomically) and return its path.
+
+    ``on_step()`` is called after each of the :data:`STEPS` steps (read, figures, write).
+    """
+    step = on_step or (lambda: None)
     d = load_output_dir(Path(directory))
+    step()
     name = (d.scenario or {}).get("name") or (d.extra.get("sweep") or {}).get("name") \
         or d.path.name
     sections = [s for s in (_metrics_section(d), _figures_section(d), _rows_section(d),
                             _stability_section(d), _images_section(d), _scenario_section(d))
                 if s is not None]
+    step()
     if d.command:
         sections.append(("command", "Command", details("command.json", d.command)))
     sections.append(_versions_section(d))
     html_text = page(f"armsync {d.kind}: {name}", _subtitle(d), sections)
-    return write_text_atomic(d.path / "report.html", html_text)
+    path = write_text_atomic(d.path / "report.html", html_text)
+    step()
+    return path
