@@ -81,7 +81,10 @@ def _figures_section(d: OutputDir) -> tuple[str, str, str] | None:
         figs = [*figures.error_norms(d.signals), figures.error_components(d.signals),
                 figures.tip_paths(d.signals), figures.torques(d.signals)]
     elif d.kind == "comparison" and d.rows:
-        figs = [figures.comparison_bars(d.rows)]
+        figs = [figures.comparison_bars(d.rows, "sync_rms_m", "RMS |x - x_m|", "m"),
+                figures.comparison_bars(d.rows, "torque_tv_Nm_per_s",
+                                        "follower torque total variation (chattering)",
+                                        "N m/s")]
     elif d.kind == "gain-sweep" and d.rows:
         figs = [figures.gain_sweep_lines(d.rows)]
     elif d.kind == "sweep" and d.rows:

@@ -109,19 +109,20 @@ def torques(signals: dict[str, Array]) -> go.Figure:
     return _layout(fig, "joint torques", "[N m]")
 
 
-def comparison_bars(rows: Sequence[dict[str, Any]]) -> go.Figure:
-    """Median RMS sync error per velocity source and sensing condition (log scale)."""
+def comparison_bars(rows: Sequence[dict[str, Any]], column: str, title: str, unit: str
+                    ) -> go.Figure:
+    """Median of ``column`` per velocity source and sensing condition (log scale)."""
     sources = list(dict.fromkeys(r["source"] for r in rows))
     conditions = list(dict.fromkeys(r["condition"] for r in rows))
     fig = go.Figure()
     for s in sources:
         med = []
         for c in conditions:
-            vals = [r["sync_rms_m"] for r in rows if r["source"] == s and r["condition"] == c
-                    and r["status"] == "ok" and isinstance(r["sync_rms_m"], float)]
+            vals = [r[column] for r in rows if r["source"] == s and r["condition"] == c
+                    and r["status"] == "ok" and isinstance(r[column], float)]
             med.append(float(np.median(vals)) if vals else None)
         fig.add_trace(go.Bar(x=conditions, y=med, name=s))
-    _layout(fig, "median RMS |x - x_m| over seeds", "[m]", "sensing condition")
+    _layout(fig, f"median over seeds: {title}", f"[{unit}]", "sensing condition")
     fig.update_layout(barmode="group", hovermode="closest")
     fig.update_yaxes(type="log")
     return fig
