@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import io
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from armsync.atomic import write_text_atomic
+from armsync.models.base import Array
 from armsync.plots import figure2, save_figure
 from armsync.result import SIGNALS, Result
 from armsync.scenario import to_toml
@@ -34,6 +36,50 @@ def timeseries_csv(result: Result) -> str:
     np.savetxt(buf, data, delimiter=",", header=",".join(timeseries_columns(result)),
                comments="", fmt="%.12g")
     return buf.getvalue()
+
+
+def read_timeseries(path: Path) -> tuple[Array, dict[str, Array]]:
+    """Read ``timeseries.csv``: the time axis and each signal as an ``(N, k)`` array.
+
+    Parameters
+    ----------
+    path : Path
+        A CSV file with a header row ``t,<signal>_1,<signal>_2,...`` (components from 1)
+        and one row per sample, as :func:`armsync.outputs.timeseries_csv` writes it.
+
+    Returns
+    -------
+    t : ndarray, shape (N,)
+        Sample times [s].
+    signals : dict of str to ndarray, shape (N, k)
+        The components of each signal, in the order of their numbers.
+
+    Raises
+    ------
+    ValueError
+        If the header or the data are not of that form, or there are no samples.
+    """
+    with open(path, encoding="utf-8") as f:
+        names = f.readline().strip().split(",")
+    if names[0] != "t":
+        raise ValueError(f"{path}: expected a header row starting with 't', got {names[0]!r}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
+        try:
+            data: Array = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        except ValueError as exc:
+            raise ValueError(f"{path}: not a table of numbers ({exc})") from None
+    if data.shape[0] == 0:
+        raise ValueError(f"{path}: no samples")
+    if data.shape[1] != len(names):
+        raise ValueError(f"{path}: {len(names)} column names but {data.shape[1]} columns")
+    groups: dict[str, list[tuple[int, int]]] = {}
+    for col, name in enumerate(names[1:], start=1):
+        base, _, k = name.rpartition("_")
+        if base and k.isdigit():
+            groups.setdefault(base, []).append((int(k), col))
+    signals = {base: data[:, [col for _, col in sorted(cols)]] for base, cols in groups.items()}
+    return data[:, 0].copy(), signals
 
 
 def save_result(result: Result, directory: Path) -> dict[str, Path]:

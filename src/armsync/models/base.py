@@ -78,6 +78,16 @@ class ArmModel(Protocol):
         """Whether ``x`` lies inside the arm's workspace."""
         ...
 
+    def link_points(self, q: Array) -> Array:
+        """Points of the arm as a polyline, for drawing: shape ``(k, 3)``, base frame.
+
+        The first row is the base (the origin of the base frame), then the joint origins
+        from the base outwards, and the last row is the tool point, whose coordinates are
+        the position part of :meth:`fk`. Points that coincide for every ``q`` are given
+        once. Planar arms give ``z = 0``.
+        """
+        ...
+
 
 def coordinate_groups(model: ArmModel) -> list[tuple[str, slice, str]]:
     """Groups of operational coordinates: ``(name, slice, unit)``, position first.

@@ -48,6 +48,8 @@ IK_ITERATIONS = 200
 IK_TOL = 1e-12
 #: Largest Newton step in joint space [rad], for robustness far from the solution.
 IK_MAX_STEP = 0.3
+#: Distance under which two points of :meth:`PinocchioArm.link_points` are one [m].
+LINK_POINT_TOL = 1e-9
 
 
 def robots_dir() -> Path:
@@ -243,6 +245,28 @@ class PinocchioArm:
     def fk(self, q: Array) -> Array:
         """Operational coordinates of the frame, Eq. (5)."""
         return self._coords(self._placement(q))
+
+    def link_points(self, q: Array) -> Array:
+        """Base origin, joint origins ``data.oMi[1:]`` and the frame origin, shape ``(k, 3)``.
+
+        Consecutive points closer than :data:`LINK_POINT_TOL` (joints whose origins
+        coincide, such as a wrist) are given once; the last row is the frame origin,
+        the position part of :meth:`fk`.
+        """
+        m, d = self._model, self._data
+        pin.forwardKinematics(m, d, q)
+        pin.updateFramePlacements(m, d)
+        points = [np.zeros(3)]
+        for placement in d.oMi[1:]:
+            p = np.array(placement.translation, dtype=float)
+            if np.linalg.norm(p - points[-1]) > LINK_POINT_TOL:
+                points.append(p)
+        tool = np.array(d.oMf[self._fid].translation, dtype=float)
+        if len(points) > 1 and np.linalg.norm(tool - points[-1]) <= LINK_POINT_TOL:
+            points[-1] = tool
+        else:
+            points.append(tool)
+        return np.array(points)
 
     def _geometric(self, q: Array) -> Array:
         return pin.computeFrameJacobian(self._model, self._data, q, self._fid,

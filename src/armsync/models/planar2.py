@@ -236,6 +236,16 @@ class Planar2:
         r = math.hypot(x[0], x[1])
         return abs(self.a1 - self.a2) <= r <= self.a1 + self.a2
 
+    def link_points(self, q: Array) -> Array:
+        """Base, elbow and tip as rows of a ``(3, 3)`` array, ``z = 0``.
+
+        The elbow is at ``a1 (cos q1, sin q1)``, the tip at :meth:`fk`.
+        """
+        tip = fk(self.coeffs, q)
+        return np.array([[0.0, 0.0, 0.0],
+                         [self.a1 * math.cos(q[0]), self.a1 * math.sin(q[0]), 0.0],
+                         [tip[0], tip[1], 0.0]])
+
     def inverse_kinematics(self, x: Array) -> Array:
         """Joint positions reaching ``x`` with the elbow ``q2`` in ``(0, pi)``.
 

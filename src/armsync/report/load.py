@@ -9,9 +9,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-import numpy as np
-
 from armsync.models.base import Array
+from armsync.outputs import read_timeseries
 
 Kind = Literal["run", "theory", "comparison", "gain-sweep", "sweep"]
 
@@ -39,20 +38,6 @@ class OutputDir:
 
 def _json(path: Path) -> Any:
     return json.loads(path.read_text()) if path.is_file() else None
-
-
-def read_timeseries(path: Path) -> dict[str, Array]:
-    """``timeseries.csv`` as named signals: ``t`` of shape ``(N,)``, others ``(N, k)``."""
-    with path.open() as f:
-        header = f.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    out: dict[str, Array] = {"t": data[:, 0]}
-    groups: dict[str, list[int]] = {}
-    for i, col in enumerate(header[1:], start=1):
-        groups.setdefault(col.rsplit("_", 1)[0], []).append(i)
-    for name, idx in groups.items():
-        out[name] = data[:, idx]
-    return out
 
 
 def _csv_rows(path: Path) -> list[dict[str, Any]]:
@@ -88,7 +73,8 @@ def load_output_dir(path: Path) -> OutputDir:
         ts = path / "timeseries.csv"
         if not ts.is_file():
             raise ValueError(f"DIR: {path} has metrics.json but no timeseries.csv")
-        signals = read_timeseries(ts)
+        t, signals = read_timeseries(ts)
+        signals["t"] = t
         extra["stability"] = _json(path / "stability.json")
     elif kind == "comparison":
         rows = _csv_rows(path / "comparison.csv")
