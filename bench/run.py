@@ -3,7 +3,8 @@
 Rows: control-step time (two-link compiled, 6-DOF Pinocchio), wall time of the paper
 scenario (continuous, 1 kHz sampled) after warm-up, the one-time compile/load cost, the
 straightforward numpy + scipy baseline of ``bench/baseline_numpy.py`` on the same
-scenario with the speed-up, and simulations per second for a batch on all cores.
+scenario with the speed-up, simulations per second for a batch on all cores, and the
+time to make the report page and the animation of the paper run.
 """
 
 from __future__ import annotations
@@ -24,24 +25,28 @@ sys.path.insert(0, str(Path(__file__).parent))
 import baseline_numpy  # noqa: E402
 
 import armsync  # noqa: E402
+from armsync.animate import animate, frame_count  # noqa: E402
 from armsync.controller import SyncController  # noqa: E402
+from armsync.report import build_report  # noqa: E402
 from armsync.simulator import initial_state, split_state  # noqa: E402
 
 STEPS = 20_000
 BATCH = 64
 
 
-def step_times(name: str) -> tuple[float, float, str]:
+def step_times(name: str, safety: bool = True) -> tuple[float, float, str]:
+    """Median and p99 [us] of ``step()`` (with the safety layer) or of the bare law."""
     sc = armsync.load_scenario(name)
     ctrl = SyncController(sc)
     q_m, _, _, _, q, _ = split_state(initial_state(sc), sc.leader.n)
     dq = np.full(sc.leader.n, 0.01)
+    call = ctrl.step if safety else (lambda t, a, b, c: ctrl._step(t, a, b, c, None))
     for k in range(500):
-        ctrl.step(k * 1e-3, q_m, q, dq)
+        call(k * 1e-3, q_m, q, dq)
     samples = np.empty(STEPS)
     for k in range(STEPS):
         t0 = time.perf_counter_ns()
-        ctrl.step(1.0 + k * 1e-3, q_m, q, dq)
+        call(1.0 + k * 1e-3, q_m, q, dq)
         samples[k] = time.perf_counter_ns() - t0
     return float(np.median(samples)) / 1e3, float(np.percentile(samples, 99)) / 1e3, ctrl.backend
 
@@ -86,9 +91,10 @@ def main() -> None:
                                     capture_output=True, text=True).stdout.strip())
     rows.append(("one-time compile, cold numba cache (two-link kernels)", f"{cold:.2f} s"))
     for name in ("paper", "ur5-to-ur10"):
-        med, p99, backend = step_times(name)
-        rows.append((f"control step, {name} ({backend}): median / p99",
-                     f"{med:.2f} / {p99:.2f} us"))
+        for safety, what in ((True, "step() with safety layer"), (False, "bare law")):
+            med, p99, backend = step_times(name, safety)
+            rows.append((f"control step, {name} ({backend}), {what}: median / p99",
+                         f"{med:.2f} / {p99:.2f} us"))
     rows.append(("first simulate() in a process, warm cache (load)", f"{first:.2f} s"))
     t_cont = wall(lambda: armsync.simulate(paper))
     t_samp = wall(lambda: armsync.simulate(sampled))
@@ -113,6 +119,18 @@ def main() -> None:
         dt = time.perf_counter() - t0
     rows.append((f"batch of {BATCH} sampled paper variants, {workers} processes",
                  f"{BATCH / dt:.1f} sims/s"))
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "paper"
+        res_full = armsync.simulate(armsync.load_scenario("paper"))
+        res_full.save(out)
+        t_rep = wall(lambda: build_report(out), repeats=2)
+        size = (out / "report.html").stat().st_size / 1e6
+        rows.append((f"armsync report of the paper run ({size:.1f} MB page)", f"{t_rep:.2f} s"))
+        n = frame_count(out, fps=25, speed=2)
+        t_gif = _once(lambda: animate(out, fps=25, speed=2, mp4=False))
+        t_both = _once(lambda: animate(out, fps=25, speed=2))
+        rows.append((f"armsync animate, paper, {n} frames: GIF / GIF + MP4",
+                     f"{t_gif:.2f} s / {t_both:.2f} s"))
     width = max(len(r[0]) for r in rows)
     print(f"{'measurement':{width}s}  value")
     print("-" * (width + 20))
