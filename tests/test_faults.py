@@ -149,3 +149,27 @@ def test_malformed_fields_exit_2_naming_the_field(tmp_path: Path, line: str, fie
                            str(tmp_path / "o")], capture_output=True, text=True, check=False)
     assert proc.returncode == 2, proc.stderr
     assert field in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_bug_is_reported_as_internal_not_as_bad_input(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+        ) -> None:
+    import armsync.simulator
+    from armsync.cli import main
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise ValueError("an internal bug")
+
+    monkeypatch.setattr(armsync.simulator, "simulate", broken)
+    assert main(["run", "paper", "--out", str(tmp_path / "o"), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "internal error" in err and "an internal bug" in err
+
+
+def test_compare_refuses_a_run_shorter_than_its_metric_window(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from armsync.cli import main
+
+    assert main(["compare", "paper", "--t-end", "4", "--out", str(tmp_path / "c")]) == 2
+    assert "simulation.t_end" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()

@@ -107,3 +107,23 @@ def test_small_L2_warns_that_Vv_is_indefinite() -> None:
 def test_unknown_scenario_name() -> None:
     with pytest.raises(ScenarioError, match="neither a built-in"):
         load_scenario("no-such-scenario")
+
+
+def test_base_file_is_relative_to_the_file_that_names_it(tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    family = tmp_path / "family"
+    family.mkdir()
+    (family / "common.toml").write_text('base = "paper"\nname = "common"\n[virtual]\nL1 = 3.0\n')
+    (family / "child.toml").write_text('base = "common.toml"\nname = "child"\n'
+                                       '[virtual]\nL2 = 4.0\n')
+    monkeypatch.chdir(tmp_path)  # not the files' directory
+    sc = load_scenario(family / "child.toml")
+    assert sc.name == "child"
+    assert sc.virtual.L1[0][0] == 3.0 and sc.virtual.L2[0][0] == 4.0
+
+
+def test_circular_base_is_refused(tmp_path: Path) -> None:
+    (tmp_path / "a.toml").write_text('base = "b.toml"\nname = "a"\n')
+    (tmp_path / "b.toml").write_text('base = "a.toml"\nname = "b"\n')
+    with pytest.raises(ScenarioError, match="circular"):
+        load_scenario(tmp_path / "a.toml")

@@ -50,6 +50,7 @@ from PIL import Image
 
 from armsync.atomic import render_atomic
 from armsync.config import Scenario
+from armsync.errors import InputError
 from armsync.models.base import ArmModel, Array, coordinate_groups
 from armsync.outputs import read_timeseries
 from armsync.scenario import load_scenario
@@ -169,12 +170,12 @@ class _Tracks:
 
 def _check_run_directory(directory: Path) -> None:
     if not directory.is_dir():
-        raise ValueError(f"{directory}: not a directory (expected a run directory with "
+        raise InputError(f"{directory}: not a directory (expected a run directory with "
                          f"{SCENARIO_FILE} and {TIMESERIES_FILE})")
     missing = [name for name in (SCENARIO_FILE, TIMESERIES_FILE)
                if not (directory / name).is_file()]
     if missing:
-        raise ValueError(f"{directory}: not a run directory written by 'armsync run': "
+        raise InputError(f"{directory}: not a run directory written by 'armsync run': "
                          f"missing {' and '.join(missing)}")
 
 
@@ -184,14 +185,14 @@ def _load_tracks(directory: Path, times: Callable[[float, float], Array]) -> _Tr
     t, signals = read_timeseries(directory / TIMESERIES_FILE)
     absent = [name for name in REQUIRED_SIGNALS if name not in signals]
     if absent:
-        raise ValueError(f"{directory / TIMESERIES_FILE}: no columns for {', '.join(absent)}")
+        raise InputError(f"{directory / TIMESERIES_FILE}: no columns for {', '.join(absent)}")
     leader, follower = sc.leader, sc.follower
     for name, model in (("q_m", leader), ("q_v", leader), ("q", follower)):
         if signals[name].shape[1] != model.n:
-            raise ValueError(f"{directory / TIMESERIES_FILE}: {name} has "
+            raise InputError(f"{directory / TIMESERIES_FILE}: {name} has "
                              f"{signals[name].shape[1]} components, the arm {model.n} joints")
     if np.any(np.diff(t) <= 0.0):
-        raise ValueError(f"{directory / TIMESERIES_FILE}: times are not increasing")
+        raise InputError(f"{directory / TIMESERIES_FILE}: times are not increasing")
     dim = 3 if 3 in (_position_dims(leader), _position_dims(follower)) else 2
     t_frames = times(float(t[0]), float(t[-1]))
 
@@ -423,10 +424,10 @@ def _time_range(path: Path) -> tuple[float, float]:
             block *= 4
     try:
         if not first.strip() or len(lines) < 2:
-            raise ValueError("no samples")
+            raise InputError("no samples")
         return float(first.split(b",")[0]), float(lines[-1].split(b",")[0])
     except ValueError as exc:
-        raise ValueError(f"{path}: no samples or not a table of numbers ({exc})") from None
+        raise InputError(f"{path}: no samples or not a table of numbers ({exc})") from None
 
 
 def frame_count(directory: Path, *, fps: float = 25.0, speed: float = 1.0,
@@ -445,11 +446,11 @@ def frame_count(directory: Path, *, fps: float = 25.0, speed: float = 1.0,
 
 def _check_options(fps: float, speed: float, max_frames: int | None) -> None:
     if not (math.isfinite(fps) and fps > 0.0):
-        raise ValueError(f"fps: must be a positive number, got {fps!r}")
+        raise InputError(f"fps: must be a positive number, got {fps!r}")
     if not (math.isfinite(speed) and speed > 0.0):
-        raise ValueError(f"speed: must be a positive number, got {speed!r}")
+        raise InputError(f"speed: must be a positive number, got {speed!r}")
     if max_frames is not None and max_frames < 1:
-        raise ValueError(f"max_frames: must be at least 1, got {max_frames!r}")
+        raise InputError(f"max_frames: must be at least 1, got {max_frames!r}")
 
 
 def animate(directory: Path, *, fps: float = 25.0, speed: float = 1.0,

@@ -1,7 +1,8 @@
 """Command line: ``armsync run``, ``armsync scenarios``.
 
-Exit status: 0 success; 2 invalid input (the message names the field, no traceback);
-3 the run stopped early (singular or diverged; all outputs are still written).
+Exit status: 0 success; 1 internal error (a bug: traceback printed); 2 invalid input
+(the message names the field, no traceback); 3 the run stopped early (singular or
+diverged; all outputs are still written).
 """
 
 from __future__ import annotations
@@ -16,9 +17,11 @@ from pathlib import Path
 from typing import Any
 
 from armsync.config import FOLLOWER_LAWS, Scenario
+from armsync.errors import InputError
 from armsync.result import Result
-from armsync.scenario import ScenarioError, builtin_text, load_scenario, scenario_names
+from armsync.scenario import builtin_text, load_scenario, scenario_names
 
+EXIT_INTERNAL = 1
 EXIT_USAGE = 2
 EXIT_STOPPED = 3
 
@@ -98,6 +101,9 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                     help="parallel processes (default: all cores)")
     sw.add_argument("--follower", choices=FOLLOWER_LAWS, help="override follower_control.law")
+    sw.add_argument("--mode", choices=("continuous", "sampled"),
+                    help="override simulation.mode")
+    sw.add_argument("--t-end", type=float, help="override simulation.t_end [s]")
     swp = _command(sub, "sweep", "run a sweep file (grid/list/random overrides x seeds), "
                    "resumable", ("sweep", "sweep file, or a built-in sweep name"),
                    "output directory (resumable)", "no progress bar or summary")
@@ -137,6 +143,15 @@ def _parser() -> argparse.ArgumentParser:
 
 def _with_overrides(sc: Scenario, mode: str | None, rate: float | None,
                     law: str | None = None, t_end: float | None = None) -> Scenario:
+    """``sc`` with the command-line overrides; an invalid one is an :class:`InputError`."""
+    try:
+        return _overridden(sc, mode, rate, law, t_end)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+
+
+def _overridden(sc: Scenario, mode: str | None, rate: float | None, law: str | None,
+                t_end: float | None) -> Scenario:
     if law is not None:
         sc = dataclasses.replace(sc, follower_control=dataclasses.replace(
             sc.follower_control, law=law))  # type: ignore[arg-type]
@@ -227,7 +242,8 @@ def _theory(args: argparse.Namespace) -> int:
             b = report["scenario_gains_balls"][variant]
             print(f"  {variant:9s} design: L1_m {d['L1_m']:.4g}  L2_m {d['L2_m']:.4g}  "
                   f"K_p_m {d['K_p_m']:.4g}  K_d_m {d['K_d_m']:.4g};  scenario gains' balls: "
-                  f"delta_v {b['delta_v']}, delta_e {b['delta_e']}")
+                  f"delta_v {_fmt(b['delta_v'], '.4g')} m, delta_e {_fmt(b['delta_e'], '.4g')} m "
+                  "(- : no ball)")
         print(f"  dV/dt analytic vs numerical (max rel): (14) "
               f"{_fmt(lyap['dVv_eq14_vs_numeric_max_rel'], '.2e')}, (30) "
               f"{_fmt(lyap['dVe_eq30_vs_numeric_max_rel'], '.2e')}; sup ||(e_v, z)|| "
@@ -243,7 +259,8 @@ def _sweep_gains(args: argparse.Namespace) -> int:
     from armsync.plots import gain_sweep_figure, save_figure
     from armsync.progress import count_bar
 
-    sc = _with_overrides(load_scenario(args.scenario), None, None, args.follower)
+    sc = _with_overrides(load_scenario(args.scenario), args.mode, None, args.follower,
+                         args.t_end)
     ks = args.k or DEFAULT_KS
     with count_bar(len(ks) * len(args.rules), "sweep-gains", "run", args.quiet) as done:
         rows = gain_sweep(sc, ks, args.rules, workers=args.workers, on_done=done)
@@ -263,7 +280,9 @@ def _sweep_gains(args: argparse.Namespace) -> int:
             est, syn = r["bound_estimate_m"], r["bound_sync_m"]
             print(f"{r['kp_kd_rule']:7s}{r['k']:6g}{_fmt(est, '.4e', 14)}"
                   f"{_fmt(syn, '.4e', 12)}  {r['status']}")
-        print(f"  fitted log-log slopes: {slopes}")
+        for col, per_rule in slopes.items():
+            print(f"  log-log slope of {col} against k: " + ", ".join(
+                f"{rule} {_fmt(v, '.3g')}" for rule, v in per_rule.items()))
         print(f"  wrote {args.out}/gain_sweep.csv, gain_sweep.json, gain_sweep.png")
     return 0
 
@@ -291,10 +310,7 @@ def _compare(args: argparse.Namespace) -> int:
     from armsync.config import SOURCES
     from armsync.plots import save_figure
 
-    sc = load_scenario(args.scenario)
-    if args.t_end is not None:
-        sc = dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation,
-                                                                    t_end=args.t_end))
+    sc = _with_overrides(load_scenario(args.scenario), None, None, None, args.t_end)
     from armsync.progress import count_bar
 
     sources, conditions = args.sources or SOURCES, args.conditions or tuple(CONDITIONS)
@@ -361,9 +377,16 @@ def main(argv: list[str] | None = None) -> int:
     started = time.time()
     try:
         status = _dispatch(args)
-    except (ScenarioError, ValueError) as exc:
+    except InputError as exc:
         print(f"armsync: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except Exception:
+        import traceback
+
+        traceback.print_exc()
+        print("armsync: internal error (a bug, not your input): please report it with the "
+              "traceback above", file=sys.stderr)
+        return EXIT_INTERNAL
     if args.command in _PRODUCERS and args.out.is_dir():
         _record_command(args, argv, started, status)
     return status

@@ -33,6 +33,7 @@ import numpy as np
 from armsync.config import Scenario
 from armsync.control.follower import follower_torque
 from armsync.control.virtual import virtual_manipulator
+from armsync.errors import InputError
 from armsync.models.base import Array
 
 Backend = Literal["auto", "numba", "fused", "numpy"]
@@ -94,9 +95,9 @@ def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused",
 
     two_link = isinstance(sc.leader, Planar2) and isinstance(sc.follower, Planar2)
     if backend == "numba" and not two_link:
-        raise ValueError("simulation.backend: 'numba' covers two-link (Planar2) arms only")
+        raise InputError("simulation.backend: 'numba' covers two-link (Planar2) arms only")
     if backend == "fused" and not _pose_pair(sc):
-        raise ValueError("simulation.backend: 'fused' covers 6-DOF pose-zyx URDF arms only")
+        raise InputError("simulation.backend: 'fused' covers 6-DOF pose-zyx URDF arms only")
     safety = sc.safety
     if backend == "numpy" or not numba_available() or safety.dls_threshold > 0 \
             or safety.workspace_margin > 0:  # the safety options are in the numpy laws
@@ -265,7 +266,7 @@ class SyncController:
         follower joint positions and velocities.
         """
         if self.scenario.follower_control.law == "oracle-ff":
-            raise ValueError("follower_control.law: 'oracle-ff' needs the true leader velocity; "
+            raise InputError("follower_control.law: 'oracle-ff' needs the true leader velocity; "
                              "it exists for simulation diagnosis only")
         return self.command(t, q_m, q, dq, None)
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from armsync.atomic import write_text_atomic
+from armsync.errors import InputError
 from armsync.models.base import Array
 from armsync.plots import figure2, save_figure
 from armsync.result import SIGNALS, Result
@@ -62,17 +63,17 @@ def read_timeseries(path: Path) -> tuple[Array, dict[str, Array]]:
     with open(path, encoding="utf-8") as f:
         names = f.readline().strip().split(",")
     if names[0] != "t":
-        raise ValueError(f"{path}: expected a header row starting with 't', got {names[0]!r}")
+        raise InputError(f"{path}: expected a header row starting with 't', got {names[0]!r}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
         try:
             data: Array = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
         except ValueError as exc:
-            raise ValueError(f"{path}: not a table of numbers ({exc})") from None
+            raise InputError(f"{path}: not a table of numbers ({exc})") from None
     if data.shape[0] == 0:
-        raise ValueError(f"{path}: no samples")
+        raise InputError(f"{path}: no samples")
     if data.shape[1] != len(names):
-        raise ValueError(f"{path}: {len(names)} column names but {data.shape[1]} columns")
+        raise InputError(f"{path}: {len(names)} column names but {data.shape[1]} columns")
     groups: dict[str, list[tuple[int, int]]] = {}
     for col, name in enumerate(names[1:], start=1):
         base, _, k = name.rpartition("_")

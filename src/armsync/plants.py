@@ -16,6 +16,7 @@ from typing import Protocol
 
 import numpy as np
 
+from armsync.errors import InputError
 from armsync.models.base import ArmModel, Array
 from armsync.models.planar2 import Planar2
 from armsync.opspace import joint_acceleration
@@ -162,8 +163,8 @@ def make_plant(model: ArmModel, q: Array, dq: Array, *, backend: str, timestep: 
     if backend == "ode":
         return OdePlant(model, q, dq, substeps)
     if not isinstance(model, Planar2):
-        raise ValueError("plant.backend: 'mujoco' is generated for two-link (Planar2) arms; "
+        raise InputError("plant.backend: 'mujoco' is generated for two-link (Planar2) arms; "
                          "URDF arms are not supported yet")
     if not math.isfinite(timestep) or timestep <= 0:
-        raise ValueError("plant.timestep: must be > 0")
+        raise InputError("plant.timestep: must be > 0")
     return MujocoPlant(planar2_mjcf(model, timestep, integrator), q, dq, name)

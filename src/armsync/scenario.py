@@ -24,6 +24,7 @@ from armsync.config import (
     SimSettings,
     VirtualGains,
 )
+from armsync.errors import InputError
 from armsync.hardware import ActuatorSettings, PlantSettings, SafetySettings, SensorSettings
 from armsync.models.planar2 import Planar2
 from armsync.path import TrapezoidalPath
@@ -54,7 +55,7 @@ _HIDDEN = {"coeffs", "n"}
 _ARM_TABLES = ("leader", "follower")
 
 
-class ScenarioError(ValueError):
+class ScenarioError(InputError):
     """An invalid scenario file or value; the message names the field."""
 
 
@@ -104,9 +105,14 @@ def resolve(name_or_path: str | Path, _seen: tuple[str, ...] = ()) -> dict[str, 
         return raw
     if not isinstance(base, str):
         raise ScenarioError(f"{origin}: base: expected the name of a scenario")
-    if base in _seen:
+    here = str(name_or_path)
+    if here not in scenario_names():  # a file: its own path, and a base file relative to it
+        here = str(Path(here).resolve())
+        if base not in scenario_names():
+            base = str((Path(here).parent / base).resolve())
+    if base in _seen or base == here:
         raise ScenarioError(f"{origin}: base: circular reference through {base!r}")
-    return _merge(resolve(base, (*_seen, str(name_or_path))), raw)
+    return _merge(resolve(base, (*_seen, here)), raw)
 
 
 def _fields(cls: type) -> dict[str, dataclasses.Field[Any]]:

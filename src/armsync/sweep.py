@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from armsync.atomic import write_text_atomic
+from armsync.errors import InputError
 from armsync.scenario import _TABLES, ScenarioError, from_dict, resolve
 
 _SWEEP_KEYS = {"name", "description", "base", "seed", "seeds", "overrides", "grid", "list",
@@ -49,7 +50,7 @@ _SWEEP_KEYS = {"name", "description", "base", "seed", "seeds", "overrides", "gri
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice", "integers")
 
 
-class SweepError(ValueError):
+class SweepError(InputError):
     """An invalid sweep file; the message names the key."""
 
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from armsync.analysis.metrics import WINDOW_S
 from armsync.config import SOURCES, Scenario
+from armsync.errors import InputError
 from armsync.hardware import SensorSettings
 from armsync.parallel import map_ordered
 from armsync.result import Result
@@ -76,10 +77,17 @@ def compare(sc: Scenario, *, sources: Sequence[str] = SOURCES,
     """
     for c in conditions:
         if c not in CONDITIONS:
-            raise ValueError(f"condition: unknown {c!r}; known: {', '.join(CONDITIONS)}")
+            raise InputError(f"condition: unknown {c!r}; known: {', '.join(CONDITIONS)}")
     jobs = [(sc, s, c, seed) for s in sources for c in conditions for seed in range(seeds)]
+    if sc.simulation.t_end <= WINDOW_S[0]:
+        raise InputError(f"simulation.t_end: {sc.simulation.t_end:g} s leaves the comparison's "
+                         f"metric window [{WINDOW_S[0]:g}, {WINDOW_S[1]:g}] s empty; use > "
+                         f"{WINDOW_S[0]:g} s")
     for job in jobs[:1]:
-        variant(*job)  # reject bad input before running
+        try:
+            variant(*job)  # reject bad input before running
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
     return map_ordered(_run, jobs, workers, on_done)
 
 

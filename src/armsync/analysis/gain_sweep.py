@@ -21,6 +21,7 @@ import numpy as np
 
 from armsync.analysis.theory import opspace_bounds_on_path
 from armsync.config import FollowerGains, Scenario, VirtualGains
+from armsync.errors import InputError
 from armsync.parallel import map_ordered
 from armsync.result import Result
 from armsync.simulator import simulate
@@ -42,9 +43,9 @@ def _emin(A: np.ndarray) -> float:
 def scaled_scenario(sc: Scenario, k: float, rule: Rule) -> Scenario:
     """``sc`` with ``L1 = L2 = k I`` and ``K_p``, ``K_d`` by ``rule`` (module docstring)."""
     if not (math.isfinite(k) and k > 0.0):
-        raise ValueError(f"k: must be a finite number > 0, got {k!r}")
+        raise InputError(f"k: must be a finite number > 0, got {k!r}")
     if rule not in RULES:
-        raise ValueError(f"kp_kd_rule: expected one of {', '.join(RULES)}, got {rule!r}")
+        raise InputError(f"kp_kd_rule: expected one of {', '.join(RULES)}, got {rule!r}")
     n = sc.leader.n
     virtual = VirtualGains(L1=k * np.eye(n), L2=k * np.eye(n), n=n)
     fc = sc.follower_control
@@ -98,7 +99,12 @@ def gain_sweep(sc: Scenario, ks: Sequence[float] = DEFAULT_KS,
     """
     points = [(sc, float(k), rule) for rule in rules for k in ks]
     for _, k, rule in points:
-        scaled_scenario(sc, k, rule)  # reject bad input before any run
+        try:
+            scaled_scenario(sc, k, rule)  # reject bad input before any run
+        except InputError:
+            raise
+        except ValueError as exc:
+            raise InputError(f"k = {k:g}, {rule}: {exc}") from None
     return map_ordered(_run_point, points, workers, on_done)
 
 

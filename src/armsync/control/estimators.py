@@ -34,6 +34,7 @@ from typing import Literal
 import numpy as np
 
 from armsync.config import SOURCES
+from armsync.errors import InputError
 from armsync.models.base import Array
 
 SourceName = Literal["virtual-manipulator", "oracle", "finite-difference", "dirty-derivative",
@@ -48,7 +49,7 @@ class Estimator:
 
     def __init__(self, name: SourceName, omega: float, x0: Array) -> None:
         if name not in SOURCES or name == "virtual-manipulator":
-            raise ValueError(f"follower_control.velocity_source: {name!r} is not an estimator")
+            raise InputError(f"follower_control.velocity_source: {name!r} is not an estimator")
         self.name, self.omega = name, float(omega)
         n = x0.size
         self.x_prev = x0.copy()

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from armsync.errors import InputError
 from armsync.models.base import Array
 from armsync.outputs import read_timeseries
 
@@ -56,13 +57,13 @@ def _kind(path: Path) -> Kind:
         if (path / marker).is_file():
             return kind
     names = ", ".join(m for _, m in MARKERS)
-    raise ValueError(f"DIR: {path} is not an armsync output directory (none of {names})")
+    raise InputError(f"DIR: {path} is not an armsync output directory (none of {names})")
 
 
 def load_output_dir(path: Path) -> OutputDir:
     """Read ``path`` (a run, theory, comparison, gain-sweep or sweep directory)."""
     if not path.is_dir():
-        raise ValueError(f"DIR: {path} is not a directory")
+        raise InputError(f"DIR: {path} is not a directory")
     kind = _kind(path)
     scen = path / "scenario.toml"
     scenario = tomllib.loads(scen.read_text()) if scen.is_file() else None
@@ -72,7 +73,7 @@ def load_output_dir(path: Path) -> OutputDir:
     if kind in ("run", "theory"):
         ts = path / "timeseries.csv"
         if not ts.is_file():
-            raise ValueError(f"DIR: {path} has metrics.json but no timeseries.csv")
+            raise InputError(f"DIR: {path} has metrics.json but no timeseries.csv")
         t, signals = read_timeseries(ts)
         signals["t"] = t
         extra["stability"] = _json(path / "stability.json")

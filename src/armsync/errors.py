@@ -1,0 +1,11 @@
+"""The one exception type for bad input: the command line turns it into exit status 2.
+
+Anything else that goes wrong is a bug, and the command line says so with a traceback
+(exit status 1) instead of passing it off as the user's mistake.
+"""
+
+from __future__ import annotations
+
+
+class InputError(ValueError):
+    """Invalid input (scenario, sweep file, option, directory); the message names the field."""
