@@ -28,6 +28,7 @@ EXIT_STOPPED = 3
 EXAMPLES = """examples:
   armsync run paper --out out/paper                 # the paper's Sect. 6 experiment
   armsync run paper --mode sampled --out out/paper-1khz
+  armsync run ur5-to-ur10 --mode sampled --t-end 5 --out out/ur   # a quick look
   armsync run my_scenario.toml --out out/mine
   armsync run paper-torque-drive --follower virtual-ff --out out/ff
   armsync theory paper --out out/theory             # gain design, Lyapunov checks
@@ -35,10 +36,18 @@ EXAMPLES = """examples:
   armsync sweep paper-initial-conditions --out out/ics   # a built-in sweep, all cores
   armsync sweep my_sweep.toml --out out/s --scheduler tcp://host:8786   # on Dask
   armsync compare paper --out out/compare          # velocity sources x sensing conditions
+  armsync compare paper --conditions ideal --seeds 1 --t-end 10 --out out/cmp  # small
   armsync report out/paper                          # out/paper/report.html, one offline page
+  armsync report out/compare                        # works on every command's directory
   armsync animate out/paper                         # out/paper/animation.gif (+ .mp4)
+  armsync animate out/ur --speed 1 --no-mp4         # 6-DOF: a 3-D view, real time
   armsync scenarios                                 # list the built-in scenarios
   armsync scenarios --show paper > my_scenario.toml # a complete file to start from
+"""
+
+
+EXIT_STATUS = """exit status: 0 ok; 1 internal error (a bug: traceback printed); 2 invalid input
+(the message names the field); 3 the run stopped early (singular or diverged; outputs kept)
 """
 
 
@@ -76,7 +85,8 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="armsync", description="Operational-space leader-follower synchronization of "
         "robot arms through a virtual velocity estimate (Kyrkjebø & Pettersen).",
-        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+        epilog=EXAMPLES + "\n" + EXIT_STATUS,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
     run = _command(sub, "run", "simulate a scenario and write figure, time series, metrics")
     run.add_argument("--mode", choices=("continuous", "sampled"),
