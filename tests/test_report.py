@@ -103,7 +103,7 @@ def browser() -> Any:
 
 
 #: Plots and traces each report must render: (figures, at least this many traces).
-EXPECTED = {"run": (4, 17), "stopped": (4, 17), "ur": (5, 6 + 9 + 4 + 12),
+EXPECTED = {"run": (4, 17), "stopped": (4, 17), "ur": (5, 6 + 9 + 8 + 12),
             "theory": (4, 17), "comparison": (2, 4), "gain-sweep": (1, 2), "sweep": (1, 1)}
 
 

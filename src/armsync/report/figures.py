@@ -83,17 +83,28 @@ def error_components(signals: dict[str, Array]) -> go.Figure:
 
 
 def tip_paths(signals: dict[str, Array]) -> go.Figure:
-    """The tips of leader, virtual manipulator and follower, and the desired path (x-y)."""
+    """Tips of leader, virtual manipulator and follower, and the desired path.
+
+    The x-y plane; for 3-D positions (6 coordinates) also the x-z plane beside it.
+    """
     k = _stride(signals["t"].size)
-    fig = go.Figure()
-    for name, label, dash in (("x_d", "desired x_d", "dot"), ("x_m", "leader x_m", "solid"),
-                              ("x_v", "virtual x_v", "dash"), ("x", "follower x", "solid")):
-        xy = signals[name]
-        fig.add_trace(go.Scatter(x=xy[::k, 0], y=xy[::k, 1], mode="lines", name=label,
-                                 line=dict(dash=dash)))
-    _layout(fig, "tip paths in the x-y plane", "y [m]", "x [m]")
-    fig.update_layout(hovermode="closest")
-    fig.update_yaxes(scaleanchor="x", scaleratio=1)
+    planes = [(0, 1, "x-y")] + ([(0, 2, "x-z")] if signals["x_m"].shape[1] == 6 else [])
+    fig = make_subplots(rows=1, cols=len(planes), subplot_titles=[p for *_, p in planes])
+    styles = (("x_d", "desired x_d", "dot"), ("x_m", "leader x_m", "solid"),
+              ("x_v", "virtual x_v", "dash"), ("x", "follower x", "solid"))
+    colors = ("#636efa", "#ef553b", "#00cc96", "#ab63fa")
+    for col, (a, b, _) in enumerate(planes, start=1):
+        for (name, label, dash), color in zip(styles, colors, strict=True):
+            pts = signals[name]
+            fig.add_trace(go.Scatter(x=pts[::k, a], y=pts[::k, b], mode="lines", name=label,
+                                     legendgroup=name, showlegend=col == 1,
+                                     line=dict(dash=dash, color=color)), row=1, col=col)
+        fig.update_xaxes(title_text="x [m]", row=1, col=col)
+        fig.update_yaxes(title_text=f"{'yz'[b - 1]} [m]", row=1, col=col,
+                         scaleanchor=f"x{col if col > 1 else ''}", scaleratio=1)
+    fig.update_layout(title="tip paths", template="plotly_white", hovermode="closest",
+                      margin=dict(l=60, r=20, t=60, b=50), height=420,
+                      legend=dict(orientation="h", y=-0.2))
     return fig
 
 
