@@ -127,6 +127,15 @@ def test_ur5_link_points_end_at_the_tool_and_keep_link_lengths() -> None:
 
 # -- frames --------------------------------------------------------------------------
 
+def test_effective_speed_is_the_playback_speed_of_capped_frames() -> None:
+    from armsync.animate import effective_speed
+
+    full = frame_times(0.0, 30.0, fps=25.0, speed=2.0)
+    assert effective_speed(full, 25.0, 2.0) == pytest.approx(2.0)
+    capped = frame_times(0.0, 30.0, fps=25.0, speed=2.0, max_frames=31)  # 30 s in 1.2 s
+    assert effective_speed(capped, 25.0, 2.0) == pytest.approx(25.0)
+
+
 def test_frame_times_resample_at_fps_over_speed_and_cap_evenly() -> None:
     t = frame_times(0.0, 30.0, fps=25.0, speed=2.0)
     assert len(t) == 376 and t[0] == 0.0 and t[-1] == pytest.approx(30.0)

@@ -44,7 +44,7 @@ def outputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         "comparison": ["compare", "paper", "--seeds", "1", "--t-end", "6", "--conditions",
                        "ideal", "--sources", "virtual-manipulator", "finite-difference",
                        "--workers", "1"],
-        "gain-sweep": ["sweep-gains", "paper", "--k", "1", "2", "--rules", "fixed",
+        "sweep-gains": ["sweep-gains", "paper", "--k", "1", "2", "--rules", "fixed",
                        "--workers", "1"],
         "sweep": ["sweep", str(root / "tiny.toml"), "--workers", "1"],
     }
@@ -104,7 +104,7 @@ def browser() -> Any:
 
 #: Plots and traces each report must render: (figures, at least this many traces).
 EXPECTED = {"run": (4, 17), "stopped": (4, 17), "ur": (5, 6 + 9 + 8 + 12),
-            "theory": (4, 17), "comparison": (2, 4), "gain-sweep": (1, 2), "sweep": (1, 1)}
+            "theory": (4, 17), "comparison": (2, 4), "sweep-gains": (1, 2), "sweep": (1, 1)}
 
 
 @pytest.mark.parametrize("kind", list(EXPECTED))

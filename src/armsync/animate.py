@@ -346,7 +346,7 @@ class _Scene:
         mode = tracks.scenario.simulation.mode
         title = fig.text(0.75, 0.97, f"{tracks.scenario.name}\n({mode})",
                          fontsize=10, va="top")
-        note = fig.text(0.76, 0.08, f"speed {speed:g}x real time", fontsize=8, color="0.3")
+        note = fig.text(0.76, 0.08, f"speed {speed:.3g}x real time", fontsize=8, color="0.3")
         self.stamp = fig.text(0.76, 0.14, "", fontsize=13, family="monospace")
         self.fig = fig
         self.static: list[Artist] = [path, legend, title, note]
@@ -430,6 +430,16 @@ def _time_range(path: Path) -> tuple[float, float]:
         raise InputError(f"{path}: no samples or not a table of numbers ({exc})") from None
 
 
+def effective_speed(t_frames: Array, fps: float, speed: float) -> float:
+    """Simulated seconds per second of video of the frames ``t_frames`` played at ``fps``.
+
+    ``speed`` itself, unless ``max_frames`` capped the frames (then the video is faster).
+    """
+    if len(t_frames) < 2:
+        return speed
+    return max(speed, float(t_frames[-1] - t_frames[0]) * fps / (len(t_frames) - 1))
+
+
 def frame_count(directory: Path, *, fps: float = 25.0, speed: float = 1.0,
                 max_frames: int | None = None) -> int:
     """Number of frames that :func:`animate` renders for the run in ``directory``.
@@ -497,7 +507,7 @@ def animate(directory: Path, *, fps: float = 25.0, speed: float = 1.0,
     _check_run_directory(directory)
     tracks = _load_tracks(directory, lambda t0, t1: frame_times(
         t0, t1, fps=fps, speed=speed, max_frames=max_frames))
-    scene = _Scene(tracks, speed)
+    scene = _Scene(tracks, effective_speed(tracks.t_frames, fps, speed))
     scene.freeze()
     n_frames = len(tracks.t_frames)
     exe = ffmpeg_exe() if mp4 else None

@@ -72,12 +72,13 @@ def _command(sub: argparse._SubParsersAction, name: str, help_text: str,
     return p
 
 
-def _on_dir(sub: argparse._SubParsersAction, name: str, help_text: str
+def _on_dir(sub: argparse._SubParsersAction, name: str, help_text: str,
+            dir_help: str = "an output directory of another armsync command"
             ) -> argparse.ArgumentParser:
     """A subcommand that works on an existing output directory ``dir``."""
     p = sub.add_parser(name, help=help_text, epilog=_examples(name),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("dir", type=Path, help="an output directory of another armsync command")
+    p.add_argument("dir", type=Path, help=dir_help)
     return p
 
 
@@ -134,7 +135,8 @@ def _parser() -> argparse.ArgumentParser:
                   "output directory: run, theory, compare, sweep-gains, sweep")
     rep.add_argument("--quiet", action="store_true", help="print nothing on success")
     ani = _on_dir(sub, "animate", "DIR/animation.gif (and .mp4 where ffmpeg is available) "
-                  "of leader, virtual ghost and follower of a run")
+                  "of leader, virtual ghost and follower of a run", "a run directory (of "
+                  "armsync run or armsync theory)")
     ani.add_argument("--fps", type=float, default=25.0, help="frames per second (default 25)")
     ani.add_argument("--speed", type=float, default=2.0,
                      help="simulated seconds per second of video (default 2)")
@@ -151,13 +153,22 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+#: Scenario fields that command-line options override, for naming them in errors.
+_OPTION_OF = {"simulation.t_end": "--t-end", "simulation.sample_rate_hz": "--rate",
+              "simulation.mode": "--mode", "follower_control.law": "--follower"}
+
+
 def _with_overrides(sc: Scenario, mode: str | None, rate: float | None,
                     law: str | None = None, t_end: float | None = None) -> Scenario:
     """``sc`` with the command-line overrides; an invalid one is an :class:`InputError`."""
     try:
         return _overridden(sc, mode, rate, law, t_end)
     except ValueError as exc:
-        raise InputError(str(exc)) from None
+        msg = str(exc)
+        for field, option in _OPTION_OF.items():
+            if msg.startswith(field):
+                msg += f" (set by {option} on the command line)"
+        raise InputError(msg) from None
 
 
 def _overridden(sc: Scenario, mode: str | None, rate: float | None, law: str | None,
@@ -264,7 +275,13 @@ def _theory(args: argparse.Namespace) -> int:
 
 
 def _sweep_gains(args: argparse.Namespace) -> int:
-    from armsync.analysis.gain_sweep import COLUMNS, DEFAULT_KS, fitted_slopes, gain_sweep
+    from armsync.analysis.gain_sweep import (
+        BOUND_WINDOW,
+        COLUMNS,
+        DEFAULT_KS,
+        fitted_slopes,
+        gain_sweep,
+    )
     from armsync.atomic import write_text_atomic
     from armsync.plots import gain_sweep_figure, save_figure
     from armsync.progress import count_bar
@@ -285,6 +302,8 @@ def _sweep_gains(args: argparse.Namespace) -> int:
     save_figure(gain_sweep_figure(rows, f"{sc.name}: empirical bounds vs gain scale"),
                 args.out / "gain_sweep.png")
     if not args.quiet:
+        print(f"sups over [{BOUND_WINDOW[0]:g}, {BOUND_WINDOW[1]:g}] s (clipped to the run), "
+              "in m; L1 = L2 = k I")
         print(f"{'rule':7s}{'k':>6s}{'sup|x_v-x_m|':>14s}{'sup|x-x_m|':>12s}  status")
         for r in rows:
             est, syn = r["bound_estimate_m"], r["bound_sync_m"]
@@ -303,6 +322,9 @@ def _sweep(args: argparse.Namespace) -> int:
     path = Path(args.sweep)
     if not path.is_file() and args.sweep in builtin_sweeps():
         path = builtin_sweep_path(args.sweep)
+    elif not path.is_file():
+        raise InputError(f"sweep {args.sweep!r} is neither a file nor a built-in sweep "
+                         f"({', '.join(builtin_sweeps())}; listed by armsync scenarios)")
     sweep = load_sweep(path)
     t0 = time.perf_counter()
     rows = run_sweep(sweep, args.out, workers=args.workers, scheduler=args.scheduler,
@@ -334,24 +356,15 @@ def _compare(args: argparse.Namespace) -> int:
     md = markdown(rows)
     write_text_atomic(args.out / "comparison.md", f"# {sc.name}: median RMS sync error [m] "
                       f"over seeds, best per condition in bold\n\n{md}")
-    import matplotlib.pyplot as plt
+    from armsync.analysis.metrics import WINDOW_S
+    from armsync.plots import comparison_figure
 
-    med = medians(rows, "sync_rms_m")
-    conds = list(dict.fromkeys(r["condition"] for r in rows))
-    srcs = list(dict.fromkeys(r["source"] for r in rows))
-    fig, ax = plt.subplots(figsize=(10, 4.5))
-    width = 0.8 / len(srcs)
-    for i, s in enumerate(srcs):
-        ax.bar([j + i * width for j in range(len(conds))], [med[(s, c)] for c in conds],
-               width, label=s)
-    ax.set_xticks([j + 0.4 - width / 2 for j in range(len(conds))], conds)
-    ax.set_yscale("log")
-    ax.set_ylabel("median RMS |x - x_m| over [5, 25] s [m]")
-    ax.legend(fontsize=8)
-    ax.grid(True, axis="y", alpha=0.3)
-    fig.tight_layout()
+    window = (WINDOW_S[0], min(WINDOW_S[1], sc.simulation.t_end))
+    fig = comparison_figure(rows, medians(rows, "sync_rms_m"), window)
     save_figure(fig, args.out / "comparison.png")
     if not args.quiet:
+        print(f"median RMS |x - x_m| [m] over [{window[0]:g}, {window[1]:g}] s and the seeds; "
+              "best per condition in bold")
         print(md)
         print(f"  wrote {args.out}/comparison.csv, comparison.md, comparison.png")
     return 0
@@ -440,12 +453,19 @@ def _complete_file(name: str) -> str:
 
 
 def _scenarios(args: argparse.Namespace) -> int:
+    from armsync.sweep import builtin_sweep_path, builtin_sweeps, load_sweep
+
     if args.show:
         sys.stdout.write(builtin_text(args.show) if args.as_written else
                          _complete_file(args.show))
-    else:
-        for name in scenario_names():
-            print(f"{name:24s} {load_scenario(name).description}")
+        return 0
+    for name in scenario_names():
+        print(f"{name:24s} {load_scenario(name).description}")
+    print("\nbuilt-in sweeps (armsync sweep NAME --out DIR):")
+    for name in builtin_sweeps():
+        path = builtin_sweep_path(name)
+        about = path.read_text("utf-8").splitlines()[0].lstrip("# ").rstrip(".")
+        print(f"{name:24s} {len(load_sweep(path).points)} runs: {about}")
     return 0
 
 

@@ -135,3 +135,25 @@ def gain_sweep_figure(rows: Sequence[dict[str, Any]], title: str) -> Figure:
     fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+def comparison_figure(rows: Sequence[dict[str, Any]], med: dict[tuple[str, str], float],
+                      window: tuple[float, float]) -> Figure:
+    """Median RMS sync error per velocity source (bars) and sensing condition (groups).
+
+    The axis starts at zero, so bar heights compare as ratios.
+    """
+    conds = list(dict.fromkeys(r["condition"] for r in rows))
+    srcs = list(dict.fromkeys(r["source"] for r in rows))
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    width = 0.8 / len(srcs)
+    for i, s in enumerate(srcs):
+        ax.bar([j + i * width for j in range(len(conds))],
+               [med.get((s, c), float("nan")) for c in conds], width, label=s)
+    ax.set_xticks([j + 0.4 - width / 2 for j in range(len(conds))], conds)
+    ax.set_ylim(bottom=0.0)
+    ax.set_ylabel(f"median RMS |x - x_m| over [{window[0]:g}, {window[1]:g}] s [m]")
+    ax.legend(fontsize=8)
+    ax.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    return fig

@@ -11,6 +11,7 @@ what the file sets. Every key is checked: an unknown one is an error naming it.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -109,7 +110,13 @@ def resolve(name_or_path: str | Path, _seen: tuple[str, ...] = ()) -> dict[str, 
     if here not in scenario_names():  # a file: its own path, and a base file relative to it
         here = str(Path(here).resolve())
         if base not in scenario_names():
-            base = str((Path(here).parent / base).resolve())
+            named, base = base, str((Path(here).parent / base).resolve())
+            if not Path(base).is_file():
+                close = difflib.get_close_matches(named, scenario_names(), n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                raise ScenarioError(f"{origin}: base: {named!r} is neither a built-in "
+                                    f"scenario ({', '.join(scenario_names())}) nor a file "
+                                    f"(looked for {base}){hint}")
     if base in _seen or base == here:
         raise ScenarioError(f"{origin}: base: circular reference through {base!r}")
     return _merge(resolve(base, (*_seen, here)), raw)

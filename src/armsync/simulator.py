@@ -23,6 +23,7 @@ References
 
 from __future__ import annotations
 
+import functools
 import platform
 import time
 from collections.abc import Callable
@@ -137,15 +138,29 @@ def _status_of(failure: Failure | None) -> Status:
     return "singular" if failure.reason.startswith("singular") else "diverged"
 
 
-def _versions() -> dict[str, str]:
-    import matplotlib
-    import scipy
+#: Distributions whose versions a result records (those installed; read from metadata).
+RECORDED_PACKAGES = ("numpy", "scipy", "matplotlib", "numba", "pin", "example-robot-data",
+                     "mujoco", "dask", "pyarrow")
+
+
+@functools.cache
+def _installed_versions() -> tuple[tuple[str, str], ...]:
+    from importlib.metadata import PackageNotFoundError, version
 
     from armsync import __version__
 
-    return {"armsync": __version__, "python": platform.python_version(),
-            "numpy": np.__version__, "scipy": scipy.__version__,
-            "matplotlib": matplotlib.__version__}
+    out = [("armsync", __version__), ("python", platform.python_version())]
+    for name in RECORDED_PACKAGES:
+        try:
+            out.append((name, version(name)))
+        except PackageNotFoundError:
+            continue
+    return tuple(out)
+
+
+def _versions() -> dict[str, str]:
+    """Versions of armsync, Python and the installed dependencies (read once a process)."""
+    return dict(_installed_versions())
 
 
 def sample_times(sc: Scenario) -> Array:

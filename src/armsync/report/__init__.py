@@ -83,9 +83,9 @@ def _figures_section(d: OutputDir) -> tuple[str, str, str] | None:
     elif d.kind == "comparison" and d.rows:
         figs = [figures.comparison_bars(d.rows, "sync_rms_m", "RMS |x - x_m|", "m"),
                 figures.comparison_bars(d.rows, "torque_tv_Nm_per_s",
-                                        "follower torque total variation (chattering)",
-                                        "N m/s")]
-    elif d.kind == "gain-sweep" and d.rows:
+                                        "follower torque total variation (chattering, log)",
+                                        "N m/s", log=True)]
+    elif d.kind == "sweep-gains" and d.rows:
         figs = [figures.gain_sweep_lines(d.rows)]
     elif d.kind == "sweep" and d.rows:
         figs = figures.sweep_scatter(d.rows, "errors.sync.position.rms")

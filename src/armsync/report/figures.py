@@ -70,11 +70,13 @@ def error_components(signals: dict[str, Array]) -> go.Figure:
     part = _groups(signals)[0][1]
     fig = make_subplots(rows=3, cols=1, shared_xaxes=True, vertical_spacing=0.06,
                         subplot_titles=[label for *_, label in PAIRS])
+    colors = ("#1f77b4", "#ff7f0e", "#2ca02c")  # x, y, z as in figure2.png
     for row, (_, a, b, _label) in enumerate(PAIRS, start=1):
         diff = signals[a][:, part] - signals[b][:, part]
         for i in range(diff.shape[1]):
-            fig.add_trace(go.Scatter(x=t[::k], y=diff[::k, i], mode="lines",
-                                     name=f"{a} - {b}, component {i + 1}"), row=row, col=1)
+            fig.add_trace(go.Scatter(x=t[::k], y=diff[::k, i], mode="lines", name="xyz"[i],
+                                     legendgroup="xyz"[i], showlegend=row == 1,
+                                     line=dict(color=colors[i])), row=row, col=1)
     _layout(fig, "position error components (Figure 2, left column)", "[m]")
     fig.update_xaxes(title_text=None)
     fig.update_xaxes(title_text="t [s]", row=3, col=1)
@@ -120,9 +122,12 @@ def torques(signals: dict[str, Array]) -> go.Figure:
     return _layout(fig, "joint torques", "[N m]")
 
 
-def comparison_bars(rows: Sequence[dict[str, Any]], column: str, title: str, unit: str
-                    ) -> go.Figure:
-    """Median of ``column`` per velocity source and sensing condition (log scale)."""
+def comparison_bars(rows: Sequence[dict[str, Any]], column: str, title: str, unit: str,
+                    log: bool = False) -> go.Figure:
+    """Median of ``column`` per velocity source and sensing condition.
+
+    A linear axis from zero (heights compare as ratios) unless ``log``.
+    """
     sources = list(dict.fromkeys(r["source"] for r in rows))
     conditions = list(dict.fromkeys(r["condition"] for r in rows))
     fig = go.Figure()
@@ -135,19 +140,27 @@ def comparison_bars(rows: Sequence[dict[str, Any]], column: str, title: str, uni
         fig.add_trace(go.Bar(x=conditions, y=med, name=s))
     _layout(fig, f"median over seeds: {title}", f"[{unit}]", "sensing condition")
     fig.update_layout(barmode="group", hovermode="closest")
-    fig.update_yaxes(type="log")
+    if log:
+        fig.update_yaxes(type="log")
+    else:
+        fig.update_yaxes(rangemode="tozero")
     return fig
 
 
 def gain_sweep_lines(rows: Sequence[dict[str, Any]]) -> go.Figure:
     """Empirical bounds against the gain scale k, per K_p/K_d rule (log-log)."""
     fig = go.Figure()
-    for rule in dict.fromkeys(r["kp_kd_rule"] for r in rows):
+    rules = list(dict.fromkeys(r["kp_kd_rule"] for r in rows))
+    for n, rule in enumerate(rules):
         pts = [r for r in rows if r["kp_kd_rule"] == rule]
         for col, label in (("bound_estimate_m", "sup |x_v - x_m|"),
                            ("bound_sync_m", "sup |x - x_m|")):
+            # the rules share L1, L2, so their estimate lines coincide: dash and marker tell
             fig.add_trace(go.Scatter(x=[r["k"] for r in pts], y=[r[col] for r in pts],
-                                     mode="lines+markers", name=f"{rule}: {label}"))
+                                     mode="lines+markers", name=f"{rule}: {label}",
+                                     line=dict(dash=("solid", "dash", "dot")[n % 3]),
+                                     marker=dict(symbol=("circle", "x", "square")[n % 3],
+                                                 size=9)))
     _layout(fig, "empirical bounds against the gain scale", "[m]", "k (L1 = L2 = k I)")
     fig.update_xaxes(type="log")
     fig.update_yaxes(type="log")

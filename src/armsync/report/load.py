@@ -13,12 +13,12 @@ from armsync.errors import InputError
 from armsync.models.base import Array
 from armsync.outputs import read_timeseries
 
-Kind = Literal["run", "theory", "comparison", "gain-sweep", "sweep"]
+Kind = Literal["run", "theory", "comparison", "sweep-gains", "sweep"]
 
 #: The file that marks each kind of output directory, in the order they are tried.
 MARKERS: tuple[tuple[Kind, str], ...] = (
     ("theory", "stability.json"), ("run", "metrics.json"), ("comparison", "comparison.csv"),
-    ("gain-sweep", "gain_sweep.csv"), ("sweep", "sweep.json"))
+    ("sweep-gains", "gain_sweep.csv"), ("sweep", "sweep.json"))
 
 
 @dataclass(frozen=True)
@@ -61,7 +61,7 @@ def _kind(path: Path) -> Kind:
 
 
 def load_output_dir(path: Path) -> OutputDir:
-    """Read ``path`` (a run, theory, comparison, gain-sweep or sweep directory)."""
+    """Read ``path`` (a run, theory, comparison, sweep-gains or sweep directory)."""
     if not path.is_dir():
         raise InputError(f"DIR: {path} is not a directory")
     kind = _kind(path)
@@ -79,7 +79,7 @@ def load_output_dir(path: Path) -> OutputDir:
         extra["stability"] = _json(path / "stability.json")
     elif kind == "comparison":
         rows = _csv_rows(path / "comparison.csv")
-    elif kind == "gain-sweep":
+    elif kind == "sweep-gains":
         rows = _csv_rows(path / "gain_sweep.csv")
         extra["gain_sweep"] = _json(path / "gain_sweep.json")
     else:

@@ -34,6 +34,7 @@ img { max-width: 100%; border: 1px solid #e3e6eb; }
 .status-ok { color: #1a7f37; font-weight: 600; }
 .status-bad { color: #c62828; font-weight: 600; }
 .plot { min-height: 420px; }
+.scroll { overflow-x: auto; max-width: 100%; }
 """
 
 
@@ -57,7 +58,8 @@ def table(header: Sequence[str], rows: Iterable[Sequence[object]]) -> str:
     """An HTML table."""
     head = "".join(f"<th>{esc(h)}</th>" for h in header)
     body = "".join("<tr>" + "".join(cell(v) for v in row) + "</tr>" for row in rows)
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+    return (f'<div class="scroll"><table><thead><tr>{head}</tr></thead><tbody>{body}</tbody>'
+            "</table></div>")
 
 
 def plot(fig: go.Figure, div_id: str) -> str:
