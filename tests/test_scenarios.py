@@ -127,3 +127,35 @@ def test_circular_base_is_refused(tmp_path: Path) -> None:
     (tmp_path / "b.toml").write_text('base = "a.toml"\nname = "b"\n')
     with pytest.raises(ScenarioError, match="circular"):
         load_scenario(tmp_path / "a.toml")
+
+
+def test_the_schema_page_documents_every_field_of_every_table() -> None:
+    """docs/scenarios.md names every key a scenario file accepts, under its own table."""
+    import dataclasses
+    import re
+
+    from armsync.models.pinocchio_arm import PinocchioArm
+    from armsync.scenario import _HIDDEN, _TABLES, _TOP_KEYS
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "scenarios.md").read_text()
+    sections = re.split(r"^## ", page, flags=re.M)
+
+    def section(table: str) -> str:
+        found = [s for s in sections if f"`[{table}]`" in s.splitlines()[0]]
+        assert found, f"docs/scenarios.md has no section for [{table}]"
+        return found[0]
+
+    missing = [key for key in _TOP_KEYS if f"`{key}`" not in section_top(sections)]
+    tables = {**_TABLES, "urdf arm": PinocchioArm}
+    for table, cls in tables.items():
+        text = section("leader" if table in ("leader", "follower", "urdf arm") else table)
+        for f in dataclasses.fields(cls):
+            if f.name in _HIDDEN or f.name.startswith("_") or not f.init:
+                continue
+            if f"`{f.name}`" not in text:
+                missing.append(f"{table}.{f.name}")
+    assert not missing, f"undocumented in docs/scenarios.md: {missing}"
+
+
+def section_top(sections: list[str]) -> str:
+    return next(s for s in sections if s.startswith("Top level"))
