@@ -169,3 +169,21 @@ def test_short_sampled_run_metrics_match_saved_file(tmp_path: Path,
     r.save(tmp_path)
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved == json.loads(json.dumps(r.metrics()))
+
+
+def test_progress_bar_and_summary_and_quiet(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    import armsync.progress
+
+    monkeypatch.setattr(armsync.progress, "DELAY_S", 0.0)  # show the bar at once
+    argv = ["run", "paper", "--mode", "sampled", "--t-end", "6", "--out"]
+    assert main([*argv, str(tmp_path / "a")]) == 0
+    out, err = capsys.readouterr()
+    assert "t = 6.00/6.00 s simulated" in err  # the bar reached the end
+    metrics = json.loads((tmp_path / "a" / "metrics.json").read_text())
+    sync = metrics["errors"]["sync"]["position"]
+    assert f"{sync['peak']:.3e}" in out and f"{sync['at_end']:.3e}" in out
+    assert f"files in {tmp_path / 'a'}/" in out and "command.json" in out
+    assert len(out.splitlines()) <= 24  # one screen
+    assert main([*argv, str(tmp_path / "b"), "--quiet"]) == 0
+    assert capsys.readouterr() == ("", "")
