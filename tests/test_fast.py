@@ -105,3 +105,22 @@ def test_fused_6dof_controller_equals_numpy() -> None:
             sc.follower_control, law=law, friction_model="zero"))
         assert_same(backend(s2, "numpy", mode="sampled", t_end=0.2),
                     backend(s2, "fused", mode="sampled", t_end=0.2), SAME_RTOL)
+
+
+@pytest.mark.parametrize("arm", ["leader", "follower"])
+def test_compiled_ode_plant_equals_the_numpy_plant(paper: Scenario, arm: str) -> None:
+    """The hardware loop's two-link plant: compiled RK4 against the numpy RK4."""
+    from armsync.plants import OdePlant
+
+    model = getattr(paper, arm)
+    rng = np.random.default_rng(7)
+    q0, dq0 = np.array([0.3, 1.2]), np.array([0.1, -0.2])
+    fast, ref = OdePlant(model, q0, dq0, 2), OdePlant(model, q0, dq0, 2, compiled=False)
+    assert fast._kernel is not None and ref._kernel is None
+    for _ in range(2000):
+        tau = rng.normal(0.0, 500.0, 2)
+        fast.step(tau, 1e-3)
+        ref.step(tau, 1e-3)
+    assert np.max(np.abs(ref.q - q0)) > 0.1  # it moved
+    np.testing.assert_allclose(fast.q, ref.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.dq, ref.dq, rtol=0, atol=1e-12)

@@ -25,7 +25,6 @@ References
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 import numpy as np
@@ -35,6 +34,7 @@ from armsync.control.follower import follower_torque
 from armsync.control.virtual import virtual_manipulator
 from armsync.errors import InputError
 from armsync.models.base import Array
+from armsync.numeric import all_finite
 
 Backend = Literal["auto", "numba", "fused", "numpy"]
 
@@ -105,17 +105,6 @@ def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused",
     if two_link:
         return "numba"
     return "fused" if _pose_pair(sc) else "numpy"
-
-
-def all_finite(a: Array) -> bool:
-    """Whether every entry of ``a`` is finite.
-
-    A NaN or an infinity makes the sum non-finite; for the few entries of a joint vector
-    the Python sum costs ~0.3 us against ~1.7 us for ``np.all(np.isfinite(a))``. Finite
-    entries whose sum overflows (beyond 1.8e308) count as non-finite, which is what a
-    torque check wants anyway.
-    """
-    return math.isfinite(sum(np.asarray(a, dtype=float).ravel().tolist()))
 
 
 class SyncController:

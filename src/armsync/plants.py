@@ -12,7 +12,7 @@ and ``k_r^2 I_m`` as armature, and loses only the coupling ``k_r2 I_m2 = 0.1 kg 
 from __future__ import annotations
 
 import math
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -49,11 +49,27 @@ class Plant(Protocol):
 
 
 class OdePlant:
-    """RK4 on Eq. (1) of ``model`` with ``substeps`` steps per call."""
+    """RK4 on Eq. (1) of ``model`` with ``substeps`` steps per call.
 
-    def __init__(self, model: ArmModel, q: Array, dq: Array, substeps: int) -> None:
+    For a two-link arm, with numba available and ``compiled`` left true, the step is the
+    compiled :func:`armsync.fast.planar2_kernels.arm_rk4` (the same RK4 as the compiled
+    sampled loop, about 40x faster than the numpy one here); otherwise numpy.
+    """
+
+    def __init__(self, model: ArmModel, q: Array, dq: Array, substeps: int,
+                 compiled: bool = True) -> None:
         self.model, self.substeps = model, substeps
         self._q, self._dq = q.copy(), dq.copy()
+        self._kernel: Any = None
+        if compiled and isinstance(model, Planar2):
+            from armsync.controller import numba_available
+
+            if numba_available():
+                from armsync.fast import planar2_kernels
+
+                self._kernel = planar2_kernels.arm_rk4
+                self._c = model.coeffs
+                self._w = np.concatenate([self._q, self._dq])
 
     @property
     def q(self) -> Array:
@@ -70,6 +86,10 @@ class OdePlant:
 
     def step(self, tau: Array, h: float) -> None:
         """Classical RK4, ``substeps`` steps of ``h / substeps``."""
+        if self._kernel is not None:
+            self._kernel(self._c, self._w, float(tau[0]), float(tau[1]), h, self.substeps)
+            self._q, self._dq = self._w[0:2].copy(), self._w[2:4].copy()
+            return
         dt = h / self.substeps
         q, dq = self._q, self._dq
         for _ in range(self.substeps):

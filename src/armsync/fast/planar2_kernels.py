@@ -293,6 +293,32 @@ def _plant_rhs(PL, PC, w, tm0, tm1, t0, t1):
 
 
 @jit
+def arm_rk4(c, w, t0, t1, h, substeps):
+    """One arm's plant, Eq. (1), advanced in place by classical RK4 over ``h``.
+
+    ``w = (q1, q2, dq1, dq2)``; the torque ``(t0, t1)`` is held; ``substeps`` steps of
+    ``h / substeps``, each the same arithmetic as the RK4 of :func:`sampled_loop`.
+    """
+    dt = h / substeps
+    for _ in range(substeps):
+        q0, q1, w0, w1 = w[0], w[1], w[2], w[3]
+        a1 = plant_accel(c, 0, q0, q1, w0, w1, t0, t1)
+        a2 = plant_accel(c, 0, q0 + 0.5 * dt * w0, q1 + 0.5 * dt * w1,
+                         w0 + 0.5 * dt * a1[0], w1 + 0.5 * dt * a1[1], t0, t1)
+        v2 = (w0 + 0.5 * dt * a1[0], w1 + 0.5 * dt * a1[1])
+        a3 = plant_accel(c, 0, q0 + 0.5 * dt * v2[0], q1 + 0.5 * dt * v2[1],
+                         w0 + 0.5 * dt * a2[0], w1 + 0.5 * dt * a2[1], t0, t1)
+        v3 = (w0 + 0.5 * dt * a2[0], w1 + 0.5 * dt * a2[1])
+        a4 = plant_accel(c, 0, q0 + dt * v3[0], q1 + dt * v3[1],
+                         w0 + dt * a3[0], w1 + dt * a3[1], t0, t1)
+        v4 = (w0 + dt * a3[0], w1 + dt * a3[1])
+        w[0] = q0 + (dt / 6.0) * (w0 + 2.0 * v2[0] + 2.0 * v3[0] + v4[0])
+        w[1] = q1 + (dt / 6.0) * (w1 + 2.0 * v2[1] + 2.0 * v3[1] + v4[1])
+        w[2] = w0 + (dt / 6.0) * (a1[0] + 2.0 * a2[0] + 2.0 * a3[0] + a4[0])
+        w[3] = w1 + (dt / 6.0) * (a1[1] + 2.0 * a2[1] + 2.0 * a3[1] + a4[1])
+
+
+@jit
 def check_block(a, b, c, d, thr, bound):
     """Failure code of one arm's block ``(q1, q2, dq1, dq2)``, and 0 (arm placeholder).
 
