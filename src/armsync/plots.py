@@ -153,7 +153,8 @@ def comparison_figure(rows: Sequence[dict[str, Any]], med: dict[tuple[str, str],
     ax.set_xticks([j + 0.4 - width / 2 for j in range(len(conds))], conds)
     ax.set_ylim(bottom=0.0)
     ax.set_ylabel(f"median RMS |x - x_m| over [{window[0]:g}, {window[1]:g}] s [m]")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, ncol=min(len(srcs), 5), loc="upper center",
+              bbox_to_anchor=(0.5, -0.08), frameon=False)
     ax.grid(True, axis="y", alpha=0.3)
     fig.tight_layout()
     return fig
