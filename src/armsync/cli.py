@@ -236,6 +236,13 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if result.status == "ok" else EXIT_STOPPED
 
 
+def _csv_text(rows: list[dict[str, Any]], columns: tuple[str, ...] | list[str]) -> str:
+    """``rows`` as CSV text with the header ``columns`` (an empty cell for None)."""
+    lines = [",".join(columns)]
+    lines += [",".join("" if r[c] is None else str(r[c]) for c in columns) for r in rows]
+    return "\n".join(lines) + "\n"
+
+
 def _fmt(value: object, spec: str, width: int = 0) -> str:
     """``value`` formatted by ``spec``, or a dash for a missing value."""
     text = "-" if value is None else format(value, spec)
@@ -291,9 +298,7 @@ def _sweep_gains(args: argparse.Namespace) -> int:
     ks = args.k or DEFAULT_KS
     with count_bar(len(ks) * len(args.rules), "sweep-gains", "run", args.quiet) as done:
         rows = gain_sweep(sc, ks, args.rules, workers=args.workers, on_done=done)
-    lines = [",".join(COLUMNS)]
-    lines += [",".join("" if r[c] is None else str(r[c]) for c in COLUMNS) for r in rows]
-    write_text_atomic(args.out / "gain_sweep.csv", "\n".join(lines) + "\n")
+    write_text_atomic(args.out / "gain_sweep.csv", _csv_text(rows, COLUMNS))
     slopes = {col: fitted_slopes(rows, col) for col in
               ("bound_estimate_m", "bound_sync_m", "bound_estimate_velocity_mps")}
     write_text_atomic(args.out / "gain_sweep.json",
@@ -338,27 +343,22 @@ def _sweep(args: argparse.Namespace) -> int:
 
 def _compare(args: argparse.Namespace) -> int:
     from armsync.analysis.comparison import COLUMNS, CONDITIONS, compare, markdown, medians
+    from armsync.analysis.metrics import WINDOW_S
     from armsync.atomic import write_text_atomic
     from armsync.config import SOURCES
-    from armsync.plots import save_figure
-
-    sc = _with_overrides(load_scenario(args.scenario), None, None, None, args.t_end)
+    from armsync.plots import comparison_figure, save_figure
     from armsync.progress import count_bar
 
+    sc = _with_overrides(load_scenario(args.scenario), None, None, None, args.t_end)
     sources, conditions = args.sources or SOURCES, args.conditions or tuple(CONDITIONS)
     with count_bar(len(sources) * len(conditions) * args.seeds, "compare", "run",
                    args.quiet) as done:
         rows = compare(sc, sources=sources, conditions=conditions, seeds=args.seeds,
                        workers=args.workers, on_done=done)
-    lines = [",".join(COLUMNS)] + [",".join("" if r[c] is None else str(r[c]) for c in COLUMNS)
-                                   for r in rows]
-    write_text_atomic(args.out / "comparison.csv", "\n".join(lines) + "\n")
+    write_text_atomic(args.out / "comparison.csv", _csv_text(rows, COLUMNS))
     md = markdown(rows)
     write_text_atomic(args.out / "comparison.md", f"# {sc.name}: median RMS sync error [m] "
                       f"over seeds, best per condition in bold\n\n{md}")
-    from armsync.analysis.metrics import WINDOW_S
-    from armsync.plots import comparison_figure
-
     window = (WINDOW_S[0], min(WINDOW_S[1], sc.simulation.t_end))
     fig = comparison_figure(rows, medians(rows, "sync_rms_m"), window)
     save_figure(fig, args.out / "comparison.png")
