@@ -32,6 +32,8 @@ def time_bar(t_end: float, desc: str, quiet: bool) -> Iterator[Callable[[float],
                           "simulated [{elapsed}<{remaining}]")
 
     def progress(t: float) -> None:
+        if bar.n == 0 and t > 0:  # the first step done: restart the clock, so that the
+            bar.reset(total=t_end)  # rate (and remaining time) leaves out the kernel load
         t = min(max(t, bar.n), t_end)
         bar.update(t - bar.n)
 
