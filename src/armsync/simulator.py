@@ -144,13 +144,13 @@ RECORDED_PACKAGES = ("numpy", "scipy", "matplotlib", "numba", "pin", "example-ro
 
 
 @functools.cache
-def _installed_versions() -> tuple[tuple[str, str], ...]:
+def _installed_versions(extra: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
     from importlib.metadata import PackageNotFoundError, version
 
     from armsync import __version__
 
     out = [("armsync", __version__), ("python", platform.python_version())]
-    for name in RECORDED_PACKAGES:
+    for name in (*RECORDED_PACKAGES, *extra):
         try:
             out.append((name, version(name)))
         except PackageNotFoundError:
@@ -158,9 +158,16 @@ def _installed_versions() -> tuple[tuple[str, str], ...]:
     return tuple(out)
 
 
+def installed_versions(extra: tuple[str, ...] = ()) -> dict[str, str]:
+    """Versions of armsync, Python, :data:`RECORDED_PACKAGES` and ``extra`` where installed.
+
+    Read from the package metadata once a process (about 8 ms).
+    """
+    return dict(_installed_versions(extra))
+
+
 def _versions() -> dict[str, str]:
-    """Versions of armsync, Python and the installed dependencies (read once a process)."""
-    return dict(_installed_versions())
+    return installed_versions()
 
 
 def sample_times(sc: Scenario) -> Array:
@@ -193,13 +200,17 @@ def _rhs_for(sc: Scenario, compiled: Any, phase: int, tick: _Ticker
         kern, PL, PF, PC = compiled
 
         def fun(t: float, y: Array) -> Array:
-            tick(t)
             return kern.rhs(t, y, phase, PL, PF, PC)
     else:
         def fun(t: float, y: Array) -> Array:
-            tick(t)
             return closed_loop_rhs(sc, t, y, phase)
-    return fun
+    if tick.progress is None:
+        return fun  # nothing added to the right-hand side without a progress callback
+
+    def with_progress(t: float, y: Array) -> Array:
+        tick(t)
+        return fun(t, y)
+    return with_progress
 
 
 def _compiled_loop(sc: Scenario) -> Any:

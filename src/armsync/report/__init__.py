@@ -9,9 +9,7 @@ dependencies. plotly.js is inlined, so the page opens offline.
 from __future__ import annotations
 
 import datetime
-import platform
 from collections.abc import Callable
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
@@ -21,10 +19,10 @@ from armsync.report.load import OutputDir, load_output_dir
 from armsync.report.page import details, esc, image, page, plot, table
 
 #: Packages whose versions a report lists (those not installed are left out).
-PACKAGES = ("armsync", "numpy", "scipy", "matplotlib", "numba", "pin", "example-robot-data",
-            "mujoco", "dask", "pyarrow", "plotly", "tqdm")
+#: Packages a report lists besides those every result records (``RECORDED_PACKAGES``).
+REPORT_PACKAGES = ("plotly", "tqdm")
 
-__all__ = ["PACKAGES", "build_report", "load_output_dir"]
+__all__ = ["REPORT_PACKAGES", "build_report", "load_output_dir"]
 
 
 def _flatten(prefix: str, value: Any, out: list[tuple[str, str, Any]]) -> None:
@@ -131,15 +129,10 @@ def _stability_section(d: OutputDir) -> tuple[str, str, str] | None:
 
 
 def _versions_section(d: OutputDir) -> tuple[str, str, str]:
-    now: list[tuple[str, str]] = [("python", platform.python_version())]
-    for name in PACKAGES:
-        try:
-            now.append((name, version(name)))
-        except PackageNotFoundError:
-            continue
-    made = d.versions
-    names = list(dict.fromkeys([*made, *(n for n, _ in now)]))
-    current = dict(now)
+    from armsync.simulator import installed_versions
+
+    made, current = d.versions, installed_versions(REPORT_PACKAGES)
+    names = list(dict.fromkeys([*made, *current]))
     return ("versions", "Versions", "<p>When the directory was made (<code>versions.json"
             "</code>) and when this report was made.</p>" + table(
                 ("package", "made with", "report made with"),
