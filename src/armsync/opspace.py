@@ -25,7 +25,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba.extending import register_jitable
 
+from armsync.linalg import add_diag, inv, mm, mtv, mv, sigma_min, solve, sub, tr
 from armsync.models.base import ArmModel, Array
 
 
@@ -42,6 +44,7 @@ class OpSpaceTerms(NamedTuple):
     g_x: Array
 
 
+@register_jitable
 def dls_inverse(J: Array, threshold: float) -> Array:
     """``J^-1``, or the damped least-squares inverse when ``sigma_min(J) < threshold``.
 
@@ -50,28 +53,36 @@ def dls_inverse(J: Array, threshold: float) -> Array:
     ``threshold = 0`` is the plain inverse.
     """
     if threshold > 0.0:
-        s_min = float(np.linalg.svd(J, compute_uv=False)[-1])
+        s_min = sigma_min(J)
         if s_min < threshold:
             lam2 = threshold**2 - s_min**2
-            return J.T @ np.linalg.inv(J @ J.T + lam2 * np.eye(J.shape[0]))
-    return np.linalg.inv(J)
+            return mm(tr(J), inv(add_diag(mm(J, tr(J)), lam2)))
+    return inv(J)
 
 
+@register_jitable
 def opspace_from_joint(
     M: Array, C: Array, F: Array, g: Array, J: Array, dJ: Array, dls_threshold: float = 0.0
 ) -> tuple[Array, Array, Array, Array, Array]:
     """Map joint-space terms to operational space; returns ``(M_x, C_x, F_x, g_x, J^-1)``.
 
-    Pure array function (the compilable core of this module). ``dls_threshold > 0``
-    replaces ``J^-1`` by :func:`dls_inverse` near singularities.
+    Pure array function, Eq. (3). ``dls_threshold > 0`` replaces ``J^-1`` by
+    :func:`dls_inverse` near singularities.
     """
-    J_inv = dls_inverse(J, dls_threshold) if dls_threshold > 0 else np.linalg.inv(J)
-    J_inv_T = J_inv.T
-    M_x = J_inv_T @ M @ J_inv
-    C_x = J_inv_T @ (C - M @ J_inv @ dJ) @ J_inv
-    F_x = J_inv_T @ F @ J_inv
-    g_x = J_inv_T @ g
+    J_inv = dls_inverse(J, dls_threshold)
+    J_inv_T = tr(J_inv)
+    M_x = mm(mm(J_inv_T, M), J_inv)  # (3)
+    C_x = mm(mm(J_inv_T, sub(C, mm(mm(M, J_inv), dJ))), J_inv)  # (3)
+    F_x = mm(mm(J_inv_T, F), J_inv)  # (3)
+    g_x = mv(J_inv_T, g)  # (3)
     return M_x, C_x, F_x, g_x, J_inv
+
+
+@register_jitable
+def forward_dynamics(M: Array, C: Array, F: Array, g: Array, dq: Array, tau_q: Array
+                     ) -> Array:
+    """Eq. (1) solved for ``ddq = M^-1 (tau_q - C dq - F dq - g)``."""
+    return solve(M, sub(sub(sub(tau_q, mv(C, dq)), mv(F, dq)), g))  # (1)
 
 
 def opspace_terms(model: ArmModel, q: Array, dq: Array, dls_threshold: float = 0.0
@@ -90,13 +101,13 @@ def opspace_terms(model: ArmModel, q: Array, dq: Array, dls_threshold: float = 0
     return OpSpaceTerms(model.fk(q), J @ dq, J, J_inv, M_x, C_x, F_x, g_x)
 
 
+@register_jitable
 def joint_torque(J: Array, tau_x: Array) -> Array:
-    """Joint torques producing the operational force ``tau_x``: ``tau_q = J^T tau_x``."""
-    return J.T @ tau_x
+    """Joint torques producing the operational force ``tau_x``: ``tau_q = J^T tau_x`` (3)."""
+    return mtv(J, tau_x)  # (3)
 
 
 def joint_acceleration(model: ArmModel, q: Array, dq: Array, tau_q: Array) -> Array:
-    """Forward dynamics of Eq. (1): ``ddq = M^-1 (tau_q - C dq - F dq - g)``."""
-    rhs = (tau_q - model.coriolis_matrix(q, dq) @ dq - model.friction_matrix(q) @ dq
-           - model.gravity(q))
-    return np.linalg.solve(model.mass_matrix(q), rhs)
+    """Forward dynamics of Eq. (1) of ``model``: :func:`forward_dynamics` of its terms."""
+    return forward_dynamics(model.mass_matrix(q), model.coriolis_matrix(q, dq),
+                            model.friction_matrix(q), model.gravity(q), dq, tau_q)

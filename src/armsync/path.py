@@ -18,7 +18,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba.extending import register_jitable
 
+from armsync.linalg import add, scale
 from armsync.models.base import Array
 
 
@@ -112,15 +114,7 @@ class TrapezoidalPath:
 
         Pieces are closed on the left, so at a breakpoint the later piece is chosen.
         """
-        if t < 0.0:
-            return 0
-        if t < self.t_c:
-            return 1
-        if t < self.t_f - self.t_c:
-            return 2
-        if t < self.t_f:
-            return 3
-        return 4
+        return trapezoid_phase(t, self.t_c, self.t_f)
 
     def arc(self, t: float, phase: int | None = None) -> tuple[float, float, float]:
         """Arc length, speed and acceleration along the path at time ``t``.
@@ -129,21 +123,47 @@ class TrapezoidalPath:
         restarts at the breakpoints passes the piece of its segment, so that a stage
         evaluated exactly at a segment end does not see the next piece's acceleration.
         """
-        v, a, t_c, t_f, L = self.cruise_speed, self.acceleration, self.t_c, self.t_f, self.length
-        k = self.phase_at(t) if phase is None else phase
-        if k == 0:
-            return 0.0, 0.0, 0.0
-        if k == 1:
-            return 0.5 * a * t * t, a * t, a
-        if k == 2:
-            return v * (t - 0.5 * t_c), v, 0.0
-        if k == 3:
-            r = t_f - t
-            return L - 0.5 * a * r * r, a * r, -a
-        return L, 0.0, 0.0
+        return trapezoid_arc(t, -1 if phase is None else phase, self.t_c, self.t_f,
+                             self.length, self.cruise_speed, self.acceleration)
 
     def __call__(self, t: float, phase: int | None = None) -> tuple[Array, Array, Array]:
         """Desired position, velocity and acceleration ``(x_d, dx_d, ddx_d)`` at ``t``."""
-        s, ds, dds = self.arc(t, phase)
-        u = self._unit
-        return np.asarray(self.x_start) + s * u, ds * u, dds * u
+        return line_point(np.asarray(self.x_start), self._unit, *self.arc(t, phase))
+
+
+@register_jitable
+def trapezoid_phase(t: float, t_c: float, t_f: float) -> int:
+    """Piece of the trapezoidal profile at ``t`` (0 rest, 1 up, 2 cruise, 3 down, 4 rest)."""
+    if t < 0.0:
+        return 0
+    if t < t_c:
+        return 1
+    if t < t_f - t_c:
+        return 2
+    if t < t_f:
+        return 3
+    return 4
+
+
+@register_jitable
+def trapezoid_arc(t: float, phase: int, t_c: float, t_f: float, L: float, v: float,
+                  a: float) -> tuple[float, float, float]:
+    """``(s, ds, dds)`` of the trapezoidal profile; ``phase < 0`` picks the piece from ``t``."""
+    k = trapezoid_phase(t, t_c, t_f) if phase < 0 else phase
+    if k == 0:
+        return 0.0, 0.0, 0.0
+    if k == 1:
+        return 0.5 * a * t * t, a * t, a
+    if k == 2:
+        return v * (t - 0.5 * t_c), v, 0.0
+    if k == 3:
+        r = t_f - t
+        return L - 0.5 * a * r * r, a * r, -a
+    return L, 0.0, 0.0
+
+
+@register_jitable
+def line_point(x_start: Array, unit: Array, s: float, ds: float, dds: float
+               ) -> tuple[Array, Array, Array]:
+    """``(x_d, dx_d, ddx_d)`` at arc length ``s`` (speed ``ds``, acceleration ``dds``)."""
+    return add(x_start, scale(s, unit)), scale(ds, unit), scale(dds, unit)

@@ -15,11 +15,14 @@ virtual manipulator through the Slotine-Li reference velocity of Eq. (22):
 
 The part ``L_1 J_m(q_m) \dot q_m`` of the reference acceleration (25) is unknown to
 the follower and is left out, exactly as in the paper (``law="paper"``). Two named
-options add ``M(x) L_1 v`` to (28) for a feed-forward velocity ``v``:
-``"virtual-ff"`` with ``v = \dot x_v`` from (19) (available to the follower), and
-``"oracle-ff"`` with the true ``v = \dot x_m`` (for diagnosis only). With ``v`` the
-follower's closed loop becomes
+options add ``L_1 v`` to the reference acceleration (so ``M(x) L_1 v`` to (28)) for a
+feed-forward velocity ``v``: ``"virtual-ff"`` with ``v = \dot x_v`` from (19)
+(available to the follower), and ``"oracle-ff"`` with the true ``v = \dot x_m`` (for
+diagnosis only). With ``v`` the follower's closed loop becomes
 ``M \dot s + (C + F + K_d) s + K_p e = -M L_1 (\dot x_m - v)``.
+
+Every function marked *pure, compiled* is one function on arrays that the numpy path
+runs as it is and :mod:`armsync.fast` compiles with numba.
 
 References
 ----------
@@ -31,11 +34,20 @@ References
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
+import numpy as np
+from numba.extending import register_jitable
+
 from armsync.config import FollowerGains, VirtualGains
+from armsync.linalg import add, mm, mv, scale, sub
 from armsync.models.base import ArmModel, Array
 from armsync.opspace import joint_torque, opspace_terms
+
+#: Codes of the follower laws inside compiled code (``FollowerControl.law`` names them).
+PAPER, VIRTUAL_FF, ORACLE_FF = 0, 1, 2
+LAW_CODES = {"paper": PAPER, "virtual-ff": VIRTUAL_FF, "oracle-ff": ORACLE_FF}
 
 
 class FollowerOutput(NamedTuple):
@@ -49,51 +61,98 @@ class FollowerOutput(NamedTuple):
     s: Array
 
 
+@register_jitable
+def reference_acceleration(e_v: Array, z: Array, dx_v: Array, dx_m: Array, L1: Array,
+                           L2: Array, law: int) -> Array:
+    """The follower's reference acceleration before ``- Lambda de`` (pure, compiled).
+
+    ``law = PAPER``: the known part of (23), ``(L1^2 - L2) e_v + L1 L2 z`` of (24).
+    ``VIRTUAL_FF`` adds ``L1 dx_v`` and ``ORACLE_FF`` adds ``L1 dx_m`` (the true
+    leader velocity, simulation only) in place of the unknown ``L1 J_m dq_m`` of (25).
+    """
+    a = add(mv(sub(mm(L1, L1), L2), e_v), mv(mm(L1, L2), z))  # (24), the known part of (23)
+    if law == VIRTUAL_FF:
+        a = add(a, mv(L1, dx_v))  # named option, not the paper's law: L1 dx_v for (25)
+    elif law == ORACLE_FF:
+        a = add(a, mv(L1, dx_m))  # named option, diagnosis only: the true L1 dx_m of (25)
+    return a
+
+
+@register_jitable
+def follower_law(x: Array, dx: Array, M_x: Array, C_x: Array, F_x: Array, g_x: Array,
+                 x_ref: Array, v_ref: Array, a_ref: Array, Lam: Array, K_p: Array,
+                 K_d: Array, use_F: bool) -> tuple[Array, Array, Array, Array]:
+    """Eq. (21), (22), (24), (26), (28): ``(tau_x, e, de, s)`` (pure, compiled).
+
+    ``(x_ref, v_ref, a_ref)`` is the reference: the virtual manipulator's
+    ``(x_v, dx_v, reference_acceleration(...))`` in the paper's scheme, or another
+    leader-velocity source's estimate (:mod:`armsync.control.estimators`). ``use_F``
+    keeps the ``F(x) dy_v`` term of (28) (``friction_model = "model"``).
+    """
+    e = sub(x, x_ref)  # (21)
+    de = sub(dx, v_ref)  # (21)
+    dy_v = sub(v_ref, mv(Lam, e))  # (22)
+    ddy_v = sub(a_ref, mv(Lam, de))  # (24)
+    s = sub(dx, dy_v)  # (26)
+    tau_x = sub(sub(add(add(mv(M_x, ddy_v), mv(C_x, dy_v)), g_x), mv(K_d, s)),
+                mv(K_p, e))  # (28)
+    if use_F:
+        tau_x = add(tau_x, mv(F_x, dy_v))  # (28), the F(x) dy_v term
+    return tau_x, e, de, s
+
+
+@register_jitable
+def clamp_to_reach(x: Array, dx: Array, r_lo: float, r_hi: float) -> tuple[Array, Array]:
+    """A planar target clamped to the annulus ``r_lo <= |x| <= r_hi`` (pure, compiled).
+
+    Outside, ``x`` is projected radially onto the boundary and the component of ``dx``
+    pointing further out is removed, so the target and the command stay bounded. With
+    ``r_lo = 0`` and ``r_hi = inf`` (every arm but a two-link one, or no margin) the
+    target is returned unchanged.
+    """
+    r = math.hypot(x[0], x[1])
+    if (r_lo <= r <= r_hi) or r == 0.0:
+        return x, dx
+    u = scale(1.0 / r, x)
+    bound = r_hi if r > r_hi else r_lo
+    radial = u[0] * dx[0] + u[1] * dx[1]
+    outward = radial > 0.0 if r > r_hi else radial < 0.0
+    return scale(bound, u), sub(dx, scale(radial, u)) if outward else dx
+
+
+def reach_annulus(model: object, margin: float) -> tuple[float, float]:
+    """``(r_lo, r_hi)`` of :func:`clamp_to_reach` for ``model``: none unless two-link."""
+    from armsync.models.planar2 import Planar2
+
+    if margin <= 0 or not isinstance(model, Planar2):
+        return 0.0, math.inf
+    return abs(model.a1 - model.a2) + margin, model.a1 + model.a2 - margin
+
+
 def follower_torque(
     model: ArmModel, gains: FollowerGains, virtual_gains: VirtualGains,
     q: Array, dq: Array, x_v: Array, dx_v: Array, e_v: Array, z: Array,
     v_ff: Array | None = None, dls_threshold: float = 0.0,
 ) -> FollowerOutput:
-    """Joint torques of the follower law (28) of [1]_ from the virtual manipulator's outputs.
+    """Joint torques of the follower law (28) for any :class:`ArmModel`.
 
     ``v_ff`` is the feed-forward velocity of the ``"virtual-ff"``/``"oracle-ff"`` laws
-    (``dx_v`` or the true ``dx_m``); it must be ``None`` for the paper's law.
+    (``dx_v`` or the true ``dx_m``); it must be ``None`` for the paper's law. Calls
+    :func:`reference_acceleration` and :func:`follower_law`.
     """
-    op = opspace_terms(model, q, dq, dls_threshold)
-    L1, L2, Lam = virtual_gains.L1, virtual_gains.L2, gains.Lambda
-    e = op.x - x_v  # (21)
-    de = op.dx - dx_v  # (21)
-    dy_v = dx_v - Lam @ e  # (22)
-    ddy_v_known = (L1 @ L1 - L2) @ e_v + L1 @ L2 @ z - Lam @ de  # (24)
-    s = op.dx - dy_v  # (26)
-    tau_x = (op.M_x @ ddy_v_known + op.C_x @ dy_v + op.g_x
-             - gains.K_d @ s - gains.K_p @ e)  # (28)
-    if gains.friction_model == "model":
-        tau_x = tau_x + op.F_x @ dy_v  # (28), the F(x) dy_v term
-    if v_ff is not None:
-        # named option, not the paper's law: M L1 v in place of the unknown part of (25)
-        tau_x = tau_x + op.M_x @ (L1 @ v_ff)
-    return FollowerOutput(joint_torque(op.J, tau_x), op.x, op.dx, e, de, s)
+    law = PAPER if v_ff is None else ORACLE_FF
+    a_ref = reference_acceleration(e_v, z, dx_v, np.zeros_like(dx_v) if v_ff is None else v_ff,
+                                   virtual_gains.L1, virtual_gains.L2, law)
+    return reference_follower_torque(model, gains, q, dq, x_v, dx_v, a_ref, dls_threshold)
 
 
 def reference_follower_torque(
     model: ArmModel, gains: FollowerGains, q: Array, dq: Array, x_ref: Array, v_ref: Array,
     a_ref: Array, dls_threshold: float = 0.0,
 ) -> FollowerOutput:
-    """The law (21)-(28) with a generic reference ``(x_ref, v_ref, a_ref)``.
-
-    With the virtual manipulator's ``(x_v, dx_v, (L1^2 - L2) e_v + L1 L2 z)`` this is
-    :func:`follower_torque` exactly; other leader-velocity sources
-    (:mod:`armsync.control.estimators`) supply their own estimates.
-    """
+    """:func:`follower_law` for any :class:`ArmModel` with a reference ``(x, v, a)``."""
     op = opspace_terms(model, q, dq, dls_threshold)
-    Lam = gains.Lambda
-    e = op.x - x_ref  # (21)
-    de = op.dx - v_ref  # (21)
-    dy = v_ref - Lam @ e  # (22)
-    ddy = a_ref - Lam @ de  # (23)/(24) with the source's acceleration estimate
-    s = op.dx - dy  # (26)
-    tau_x = op.M_x @ ddy + op.C_x @ dy + op.g_x - gains.K_d @ s - gains.K_p @ e  # (28)
-    if gains.friction_model == "model":
-        tau_x = tau_x + op.F_x @ dy
+    tau_x, e, de, s = follower_law(op.x, op.dx, op.M_x, op.C_x, op.F_x, op.g_x, x_ref, v_ref,
+                                   a_ref, gains.Lambda, gains.K_p, gains.K_d,
+                                   gains.friction_model == "model")
     return FollowerOutput(joint_torque(op.J, tau_x), op.x, op.dx, e, de, s)

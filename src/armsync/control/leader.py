@@ -18,17 +18,28 @@ References
 
 from __future__ import annotations
 
+from numba.extending import register_jitable
+
 from armsync.config import LeaderGains
+from armsync.linalg import add, mv, sub
 from armsync.models.base import ArmModel, Array
 from armsync.opspace import joint_torque, opspace_terms
+
+
+@register_jitable
+def leader_law(x_m: Array, dx_m: Array, M_x: Array, C_x: Array, F_x: Array, g_x: Array,
+               x_d: Array, dx_d: Array, ddx_d: Array, K_p: Array, K_d: Array) -> Array:
+    """Operational force of the leader's tracker, the model (3) inverted (pure, compiled)."""
+    a = add(add(ddx_d, mv(K_d, sub(dx_d, dx_m))), mv(K_p, sub(x_d, x_m)))
+    return add(add(add(mv(M_x, a), mv(C_x, dx_m)), mv(F_x, dx_m)), g_x)  # (3) inverted
 
 
 def leader_torque(
     model: ArmModel, gains: LeaderGains, q_m: Array, dq_m: Array,
     x_d: Array, dx_d: Array, ddx_d: Array,
 ) -> Array:
-    """Joint torques of the leader's operational-space inverse-dynamics tracker."""
+    """Joint torques of the leader's tracker for any :class:`ArmModel` (calls :func:`leader_law`)."""
     op = opspace_terms(model, q_m, dq_m)
-    a = ddx_d + gains.K_d @ (dx_d - op.dx) + gains.K_p @ (x_d - op.x)
-    tau_x = op.M_x @ a + op.C_x @ op.dx + op.F_x @ op.dx + op.g_x  # (3) inverted
+    tau_x = leader_law(op.x, op.dx, op.M_x, op.C_x, op.F_x, op.g_x, x_d, dx_d, ddx_d,
+                       gains.K_p, gains.K_d)
     return joint_torque(op.J, tau_x)  # tau_q = J^T tau_x

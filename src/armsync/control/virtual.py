@@ -2,7 +2,7 @@ r"""The virtual manipulator: a kinematic copy of the leader that estimates its v
 
 Implements Eq. (8), (10), (11) and (19) of [1]_. The virtual manipulator sees only
 ``x_m = d_m(q_m)`` computed from the measured leader joint positions and the leader's
-kinematics; its state ``(q_v, z)`` lives in the simulator's state vector.
+kinematics; its state ``(q_v, z)`` is passed in and returned, never kept here.
 
 .. math::
     e_v = d_m(q_v) - d_m(q_m) \quad (8), \qquad
@@ -21,9 +21,10 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numpy as np
+from numba.extending import register_jitable
 
 from armsync.config import VirtualGains
+from armsync.linalg import add, fresh, mv, neg, scale, solve, sub
 from armsync.models.base import ArmModel, Array
 from armsync.opspace import dls_inverse
 
@@ -38,23 +39,37 @@ class VirtualOutput(NamedTuple):
     e_v: Array
 
 
+@register_jitable
+def virtual_law(x_v: Array, J_v: Array, x_m: Array, z: Array, L1: Array, L2: Array,
+                dls_threshold: float) -> tuple[Array, Array, Array, Array]:
+    """Eq. (8), (10), (11), (19): ``(dq_v, dz, dx_v, e_v)`` (pure, compiled).
+
+    ``x_v = d_m(q_v)`` and ``J_v = J_m(q_v)`` come from the leader's kinematics;
+    ``dls_threshold > 0`` inverts ``J_v`` by damped least squares near singularities.
+    """
+    e_v = sub(x_v, x_m)  # (8)
+    dx_v = sub(neg(mv(L1, e_v)), mv(L2, z))  # (19)
+    if dls_threshold > 0.0:
+        dq_v = mv(dls_inverse(J_v, dls_threshold), dx_v)  # (10), damped near singularities
+    else:
+        dq_v = solve(J_v, dx_v)  # (10)
+    dz = fresh(e_v)  # (11)
+    return dq_v, dz, dx_v, e_v
+
+
+@register_jitable
+def virtual_euler(q_v: Array, z: Array, dq_v: Array, dz: Array, h: float
+                  ) -> tuple[Array, Array]:
+    """Forward Euler of (10)-(11) over ``h`` seconds: the discrete-time observer update."""
+    return add(q_v, scale(h, dq_v)), add(z, scale(h, dz))  # (10), (11)
+
+
 def virtual_manipulator(
     kinematics: ArmModel, gains: VirtualGains, q_v: Array, z: Array, x_m: Array,
     dls_threshold: float = 0.0,
 ) -> VirtualOutput:
-    """Evaluate Eq. (8), (10), (11), (19) of [1]_ for the measured leader position ``x_m``.
-
-    Only the kinematics of ``kinematics`` (the leader's) are used. ``dls_threshold > 0``
-    inverts ``J_m(q_v)`` by damped least squares near its singularities.
-    """
+    """:func:`virtual_law` for any :class:`ArmModel` (only its kinematics are used)."""
     x_v = kinematics.fk(q_v)
-    e_v = x_v - x_m  # (8)
-    dx_v = -gains.L1 @ e_v - gains.L2 @ z  # (19)
-    J = kinematics.jacobian(q_v)
-    dq_v: Array
-    if dls_threshold > 0:
-        dq_v = dls_inverse(J, dls_threshold) @ dx_v  # (10), damped near singularities
-    else:
-        dq_v = np.linalg.solve(J, dx_v)  # (10)
-    dz = e_v  # (11)
+    dq_v, dz, dx_v, e_v = virtual_law(x_v, kinematics.jacobian(q_v), x_m, z, gains.L1,
+                                      gains.L2, dls_threshold)
     return VirtualOutput(dq_v, dz, x_v, dx_v, e_v)

@@ -101,3 +101,19 @@ def coordinate_groups(model: ArmModel) -> list[tuple[str, slice, str]]:
     if coords == "planar-xyphi":
         return [("position", slice(0, 2), "m"), ("orientation", slice(2, 3), "rad")]
     return [("position", slice(0, model.n), "m")]
+
+
+def arm_kinematics(arm: ArmModel, q: Array) -> tuple[Array, Array]:
+    """``(x, J)`` of any model: the ``kinematics`` term function of the numpy path."""
+    return arm.fk(q), arm.jacobian(q)
+
+
+def arm_dynamics(arm: ArmModel, q: Array, dq: Array) -> tuple[Array, ...]:
+    """``(x, J, dJ, M, C, F, g)`` of any model: the ``dynamics`` term function."""
+    return (arm.fk(q), arm.jacobian(q), arm.jacobian_dot(q, dq), arm.mass_matrix(q),
+            arm.coriolis_matrix(q, dq), arm.friction_matrix(q), arm.gravity(q))
+
+
+def arm_singularity(arm: ArmModel, q: Array) -> float:
+    """:meth:`ArmModel.singularity_measure`, as a term function."""
+    return arm.singularity_measure(q)

@@ -23,7 +23,9 @@ from dataclasses import dataclass, field, fields
 from typing import ClassVar, Literal
 
 import numpy as np
+from numba.extending import register_jitable
 
+from armsync.linalg import mat22, vec2
 from armsync.models.base import Array
 
 Drive = Literal["voltage", "torque"]
@@ -32,56 +34,83 @@ Drive = Literal["voltage", "torque"]
 _A1, _A2, _B11, _B12, _B22, _MLA, _G1, _G2, _F1, _F2 = range(10)
 
 
+@register_jitable
 def fk(c: Array, q: Array) -> Array:
     """Tip position ``x = d(q)``, Eq. (5)."""
     a1, a2 = c[_A1], c[_A2]
     q12 = q[0] + q[1]
-    return np.array([a1 * math.cos(q[0]) + a2 * math.cos(q12),
-                     a1 * math.sin(q[0]) + a2 * math.sin(q12)])
+    return vec2(a1 * math.cos(q[0]) + a2 * math.cos(q12),
+                a1 * math.sin(q[0]) + a2 * math.sin(q12))
 
 
+@register_jitable
 def jacobian(c: Array, q: Array) -> Array:
     """Analytical Jacobian, Eq. (2)."""
     a1, a2 = c[_A1], c[_A2]
     s1, c1 = math.sin(q[0]), math.cos(q[0])
     s12, c12 = math.sin(q[0] + q[1]), math.cos(q[0] + q[1])
-    return np.array([[-a1 * s1 - a2 * s12, -a2 * s12],
-                     [a1 * c1 + a2 * c12, a2 * c12]])
+    return mat22(-a1 * s1 - a2 * s12, -a2 * s12,
+                 a1 * c1 + a2 * c12, a2 * c12)
 
 
+@register_jitable
 def jacobian_dot(c: Array, q: Array, dq: Array) -> Array:
     """Time derivative of the Jacobian along ``dq``."""
     a1, a2 = c[_A1], c[_A2]
     s1, c1 = math.sin(q[0]), math.cos(q[0])
     s12, c12 = math.sin(q[0] + q[1]), math.cos(q[0] + q[1])
     w1, w12 = dq[0], dq[0] + dq[1]
-    return np.array([[-a1 * c1 * w1 - a2 * c12 * w12, -a2 * c12 * w12],
-                     [-a1 * s1 * w1 - a2 * s12 * w12, -a2 * s12 * w12]])
+    return mat22(-a1 * c1 * w1 - a2 * c12 * w12, -a2 * c12 * w12,
+                 -a1 * s1 * w1 - a2 * s12 * w12, -a2 * s12 * w12)
 
 
+@register_jitable
 def mass_matrix(c: Array, q: Array) -> Array:
     """Joint-space inertia matrix of [2]_ (``B(q)`` there)."""
     cos2 = math.cos(q[1])
     b11 = c[_B11] + 2.0 * c[_MLA] * cos2
     b12 = c[_B12] + c[_MLA] * cos2
-    return np.array([[b11, b12], [b12, c[_B22]]])
+    return mat22(b11, b12, b12, c[_B22])
 
 
+@register_jitable
 def coriolis_matrix(c: Array, q: Array, dq: Array) -> Array:
     """Christoffel-consistent Coriolis matrix, so that ``dM/dt - 2C`` is skew-symmetric."""
     h = -c[_MLA] * math.sin(q[1])
-    return np.array([[h * dq[1], h * (dq[0] + dq[1])], [-h * dq[0], 0.0]])
+    return mat22(h * dq[1], h * (dq[0] + dq[1]), -h * dq[0], 0.0)
 
 
+@register_jitable
 def gravity(c: Array, q: Array) -> Array:
     """Generalized gravity torques for gravity along ``-y``."""
     g2 = c[_G2] * math.cos(q[0] + q[1])
-    return np.array([c[_G1] * math.cos(q[0]) + g2, g2])
+    return vec2(c[_G1] * math.cos(q[0]) + g2, g2)
 
 
+@register_jitable
 def friction_matrix(c: Array) -> Array:
     """Diagonal joint viscous-friction matrix."""
-    return np.array([[c[_F1], 0.0], [0.0, c[_F2]]])
+    return mat22(c[_F1], 0.0, 0.0, c[_F2])
+
+
+@register_jitable
+def kinematics(c: Array, q: Array) -> tuple[Array, Array]:
+    """``(x, J)`` at ``q``: what the virtual manipulator needs of the leader."""
+    return fk(c, q), jacobian(c, q)
+
+
+@register_jitable
+def terms(c: Array, q: Array, dq: Array) -> tuple[Array, Array, Array, Array, Array, Array,
+                                                  Array]:
+    """``(x, J, dJ, M, C, F, g)`` at ``(q, dq)``: everything a law or the plant needs."""
+    return (fk(c, q), jacobian(c, q), jacobian_dot(c, q, dq), mass_matrix(c, q),
+            coriolis_matrix(c, q, dq), friction_matrix(c), gravity(c, q))
+
+
+@register_jitable
+def singularity_measure(c: Array, q: Array) -> float:
+    """``|sin q2|``: zero when the arm is stretched out or folded back."""
+    return abs(math.sin(q[1]))
 
 
 @dataclass(frozen=True)
@@ -229,7 +258,7 @@ class Planar2:
 
     def singularity_measure(self, q: Array) -> float:
         """``|sin q2|``: zero when the arm is stretched out or folded back."""
-        return abs(math.sin(q[1]))
+        return singularity_measure(self.coeffs, q)
 
     def reaches(self, x: Array) -> bool:
         """Whether ``x`` lies in the annulus ``|a1 - a2| <= |x| <= a1 + a2``."""

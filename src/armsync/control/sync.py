@@ -1,0 +1,112 @@
+r"""One sample of the follower side, composed once from the laws: (8)-(11), (19), (21)-(28).
+
+:func:`sync_law` takes the kinematic and dynamic terms of the arms (from any model:
+closed form, Pinocchio) and the virtual manipulator's state, and returns the
+follower's torque, the state derivative and the diagnostics. :func:`make_controller_step`
+composes it with a model's term functions and the forward-Euler update of (10)-(11)
+into one controller sample; the numpy path calls the result as it is, and
+:mod:`armsync.fast` compiles the very same function with numba.
+
+References
+----------
+.. [1] E. Kyrkjebø and K. Y. Pettersen, "Operational space synchronization of two
+   robot manipulators through a virtual velocity estimate", Proc. 46th IEEE CDC, 2007.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from numba.extending import register_jitable
+
+from armsync.control.follower import clamp_to_reach, follower_law, reference_acceleration
+from armsync.control.virtual import virtual_euler, virtual_law
+from armsync.linalg import fresh, mv, put
+from armsync.models.base import Array
+from armsync.opspace import joint_torque, opspace_from_joint
+
+#: Rows of the diagnostics array a controller sample writes, in order.
+DIAGNOSTICS = ("tau", "x_m", "x_v", "dx_v", "e_v", "z", "x", "dx", "e", "s")
+
+
+@register_jitable
+def sync_law(P: Any, q_v: Array, z: Array, x_m: Array, x_v: Array, J_v: Array, x: Array,
+             dx: Array, J: Array, M_x: Array, C_x: Array, F_x: Array, g_x: Array,
+             dx_m: Array) -> tuple[Array, Array, Array, Array, Array, Array, Array]:
+    """The virtual manipulator and the follower law at one instant (pure, compiled).
+
+    ``P`` is the follower record (:func:`armsync.control.params.follower_params`);
+    ``dx_m`` (the true leader velocity) is read only by the ``oracle-ff`` law.
+    Returns ``(tau, dq_v, dz, dx_v, e_v, e, s)``.
+    """
+    L1, L2 = P["L1"], P["L2"]
+    dq_v, dz, dx_v, e_v = virtual_law(x_v, J_v, x_m, z, L1, L2, P["dls_threshold"])
+    x_t, dx_t = clamp_to_reach(x_v, dx_v, P["r_lo"], P["r_hi"])  # safety option, off = as is
+    a_ref = reference_acceleration(e_v, z, dx_v, dx_m, L1, L2, P["law"])
+    tau_x, e, _, s = follower_law(x, dx, M_x, C_x, F_x, g_x, x_t, dx_t, a_ref, P["Lambda"],
+                                  P["K_p"], P["K_d"], P["use_F"])
+    return joint_torque(J, tau_x), dq_v, dz, dx_v, e_v, e, s
+
+
+@register_jitable
+def advance_virtual(S: Any, t: float) -> tuple[Array, Array]:
+    """``(q_v, z)`` at ``t``: forward Euler of (10)-(11) from the last sample, if any."""
+    if S["started"]:
+        return virtual_euler(S["q_v"], S["z"], S["dq_v"], S["dz"], t - S["t_last"])
+    return fresh(S["q_v"]), fresh(S["z"])
+
+
+@register_jitable
+def store_virtual(S: Any, t: float, q_v: Array, z: Array, dq_v: Array, dz: Array) -> None:
+    """Write the new state of the virtual manipulator into its record."""
+    put(S["q_v"], q_v)
+    put(S["z"], z)
+    put(S["dq_v"], dq_v)
+    put(S["dz"], dz)
+    S["t_last"] = t
+    S["started"] = True
+
+
+def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., Any]
+                       ) -> tuple[Callable[..., Any], Callable[..., Any]]:
+    """``(follower_side, controller_step)`` for arms described by these term functions.
+
+    ``kinematics(c_m, q) -> (x, J)`` is the leader's (for ``x_m`` and the virtual
+    manipulator); ``dynamics(c, q, dq) -> (x, J, dJ, M, C, F, g)`` the follower's.
+    ``c_m``, ``c`` are whatever those functions need (a coefficient array for compiled
+    closed-form arms, a model object for the numpy path).
+
+    ``follower_side(P, c_m, c, q_m, q_v, z, q, dq, dx_m)`` is :func:`sync_law` with the
+    arms' terms at this state and returns ``(tau, dq_v, dz, x_m, x_v, dx_v, e_v, x, dx,
+    e, s)``. ``controller_step(P, S, t, c_m, c, q_m, q, dq, dx_m, D)`` is one sample:
+    forward Euler of (10)-(11) to ``t``, then ``follower_side``; the new state goes into
+    the record ``S`` and the rows :data:`DIAGNOSTICS` into ``D`` (shape ``(10, n)``).
+    """
+
+    @register_jitable
+    def follower_side(P: Any, c_m: Any, c: Any, q_m: Array, q_v: Array, z: Array,
+                      q: Array, dq: Array, dx_m: Array) -> tuple[Array, ...]:
+        x_m = kinematics(c_m, q_m)[0]  # only the measured joint positions reach this side
+        x_v, J_v = kinematics(c_m, q_v)
+        x, J, dJ, M, C, F, g = dynamics(c, q, dq)
+        M_x, C_x, F_x, g_x, _ = opspace_from_joint(M, C, F, g, J, dJ, P["dls_threshold"])
+        dx = mv(J, dq)
+        tau, dq_v, dz, dx_v, e_v, e, s = sync_law(P, q_v, z, x_m, x_v, J_v, x, dx, J, M_x,
+                                                  C_x, F_x, g_x, dx_m)
+        return tau, dq_v, dz, x_m, x_v, dx_v, e_v, x, dx, e, s
+
+    @register_jitable
+    def controller_step(P: Any, S: Any, t: float, c_m: Any, c: Any, q_m: Array, q: Array,
+                        dq: Array, dx_m: Array, D: Array) -> None:
+        q_v, z = advance_virtual(S, t)
+        out = follower_side(P, c_m, c, q_m, q_v, z, q, dq, dx_m)
+        store_virtual(S, t, q_v, z, out[1], out[2])
+        put(D[0], out[0])
+        for i in range(3, 7):  # x_m, x_v, dx_v, e_v
+            put(D[i - 2], out[i])
+        put(D[5], z)
+        for i in range(7, 11):  # x, dx, e, s
+            put(D[i - 1], out[i])
+
+    return follower_side, controller_step

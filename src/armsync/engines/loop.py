@@ -1,0 +1,146 @@
+r"""The closed loop composed once from the laws: leader tracker, follower side, plants.
+
+:func:`make_loop` takes an arm family's term functions and returns the loop's pieces
+as functions on arrays: the continuous right-hand side, the signals at one sample and
+the sampled-data loop. The numpy engines call them as they are, with the arms' model
+objects as parameters; :mod:`armsync.fast` compiles the same functions with numba for
+closed-form arms. No engine re-implements a law or re-lists the state.
+
+References
+----------
+.. [1] E. Kyrkjebø and K. Y. Pettersen, "Operational space synchronization of two
+   robot manipulators through a virtual velocity estimate", Proc. 46th IEEE CDC, 2007.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import numpy as np
+from numba.extending import register_jitable
+
+from armsync.control.leader import leader_law
+from armsync.control.sync import make_follower_side
+from armsync.engines.state import check_block, split_state, write_signals
+from armsync.integrate import make_rk4
+from armsync.linalg import fresh, mv, put
+from armsync.models.base import Array
+from armsync.opspace import forward_dynamics, joint_torque, opspace_from_joint
+from armsync.path import line_point, trapezoid_arc
+
+
+class Loop(NamedTuple):
+    """The pieces of the closed loop for one arm family (see :func:`make_loop`)."""
+
+    leader_command: Callable[..., Any]
+    follower_side: Callable[..., Any]
+    controller_step: Callable[..., Any]
+    plant_accel: Callable[..., Any]
+    plant_rk4: Callable[..., Any]
+    rhs: Callable[..., Any]
+    signals_at: Callable[..., Any]
+    sampled_loop: Callable[..., Any]
+
+
+def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
+              singularity: Callable[..., Any]) -> Loop:
+    """The closed loop for arms whose terms come from these functions.
+
+    ``kinematics(c, q) -> (x, J)``, ``dynamics(c, q, dq) -> (x, J, dJ, M, C, F, g)``,
+    ``singularity(c, q) -> float``; ``c`` is an arm's parameter (a coefficient array
+    when compiled, a model object in the numpy path). ``A = (c_m, c, c_pm, c_p)``
+    holds the leader's and follower's model as the laws know them and as the plants
+    have them (equal in every built-in scenario).
+    """
+
+    @register_jitable
+    def leader_command(PL: Any, t: float, phase: int, c_m: Any, q_m: Array, dq_m: Array
+                       ) -> tuple[Array, Array, Array, Array, Array]:
+        """``(tau_m, x_d, dx_d, x_m, dx_m)`` of the leader's tracker at ``t``."""
+        s, ds, dds = trapezoid_arc(t, phase, PL["t_c"], PL["t_f"], PL["length"], PL["v"],
+                                   PL["a"])
+        x_d, dx_d, ddx_d = line_point(PL["x_start"], PL["unit"], s, ds, dds)
+        x, J, dJ, M, C, F, g = dynamics(c_m, q_m, dq_m)
+        M_x, C_x, F_x, g_x, _ = opspace_from_joint(M, C, F, g, J, dJ, 0.0)
+        dx = mv(J, dq_m)
+        tau_x = leader_law(x, dx, M_x, C_x, F_x, g_x, x_d, dx_d, ddx_d, PL["K_p"], PL["K_d"])
+        return joint_torque(J, tau_x), x_d, dx_d, x, dx
+
+    follower_side, controller_step = make_follower_side(kinematics, dynamics)
+
+    @register_jitable
+    def plant_accel(c: Any, q: Array, dq: Array, tau: Array) -> Array:
+        """The plant, Eq. (1): joint accelerations under the torque ``tau``."""
+        _, _, _, M, C, F, g = dynamics(c, q, dq)
+        return forward_dynamics(M, C, F, g, dq, tau)  # (1)
+
+    plant_rk4 = make_rk4(plant_accel)
+
+    @register_jitable
+    def rhs(t: float, y: Array, phase: int, PL: Any, PF: Any, c_m: Any, c: Any, c_pm: Any,
+            c_p: Any) -> Array:
+        """The continuous closed loop ``dy/dt``, ``y = (q_m, dq_m, q_v, z, q, dq)``."""
+        n = y.size // 6
+        q_m, dq_m, q_v, z, q, dq = split_state(y, n)
+        tau_m, _, _, _, dx_m = leader_command(PL, t, phase, c_m, q_m, dq_m)
+        out = follower_side(PF, c_m, c, q_m, q_v, z, q, dq, dx_m)
+        dy = np.empty(6 * n)
+        put(dy[0:n], dq_m)
+        put(dy[n:2 * n], plant_accel(c_pm, q_m, dq_m, tau_m))  # (1)
+        put(dy[2 * n:3 * n], out[1])  # (10)
+        put(dy[3 * n:4 * n], out[2])  # (11)
+        put(dy[4 * n:5 * n], dq)
+        put(dy[5 * n:6 * n], plant_accel(c_p, q, dq, out[0]))  # (1)
+        return dy
+
+    @register_jitable
+    def signals_at(t: float, y: Array, PL: Any, PF: Any, c_m: Any, c: Any, row: Array
+                   ) -> None:
+        """The recorded signals of the continuous loop at one sample, into ``row``."""
+        n = y.size // 6
+        q_m, dq_m, q_v, z, q, dq = split_state(y, n)
+        tau_m, x_d, dx_d, _, dx_m = leader_command(PL, t, -1, c_m, q_m, dq_m)
+        tau, _, _, x_m, x_v, dx_v, e_v, x, dx, e, s = follower_side(PF, c_m, c, q_m, q_v, z,
+                                                                   q, dq, dx_m)
+        write_signals(row, x_d, dx_d, x_m, dx_m, x_v, dx_v, x, dx, e_v, z, e, s, q_m, dq_m,
+                      q_v, q, dq, tau_m, tau)
+
+    @register_jitable
+    def sampled_loop(PL: Any, PF: Any, S: Any, c_m: Any, c: Any, c_pm: Any, c_p: Any,
+                     q_m: Array, dq_m: Array, q: Array, dq: Array, times: Array,
+                     substeps: int, thr: float, bound: float, out: Array
+                     ) -> tuple[int, int, int]:
+        """The sampled-data loop with ideal sensors; torques held between samples (ZOH).
+
+        ``out[k]`` receives the signals of sample ``k``. Returns ``(samples filled,
+        failure code, arm)`` with the codes of :func:`check_block` and arms 0 leader,
+        1 virtual, 2 follower.
+        """
+        n = q.size
+        D = np.empty((10, n))
+        for k in range(times.size):
+            t = times[k]
+            code = check_block(q_m, dq_m, singularity(c_pm, q_m), thr, bound)
+            if code != 0:
+                return k, code, 0
+            code = check_block(q, dq, singularity(c_p, q), thr, bound)
+            if code != 0:
+                return k, code, 2
+            tau_m, x_d, dx_d, _, dx_m = leader_command(PL, t, -1, c_m, q_m, dq_m)
+            controller_step(PF, S, t, c_m, c, q_m, q, dq, dx_m, D)
+            code = check_block(S["q_v"], S["z"], singularity(c_m, S["q_v"]), thr, bound)
+            if code != 0:
+                return k, code, 1
+            write_signals(out[k], x_d, dx_d, D[1], dx_m, D[2], D[3], D[6], D[7], D[4], D[5],
+                          D[8], D[9], q_m, dq_m, S["q_v"], q, dq, tau_m, D[0])
+            if k == times.size - 1:
+                break
+            h = times[k + 1] - t
+            tau = fresh(D[0])
+            q_m, dq_m = plant_rk4(c_pm, q_m, dq_m, tau_m, h, substeps)
+            q, dq = plant_rk4(c_p, q, dq, tau, h, substeps)
+        return times.size, 0, 0
+
+    return Loop(leader_command, follower_side, controller_step, plant_accel, plant_rk4, rhs,
+                signals_at, sampled_loop)

@@ -1,0 +1,132 @@
+"""The closed loop's state layout and recorded signals, declared once for every engine.
+
+The continuous state is ``y = (q_m, dq_m, q_v, z, q, dq)`` (:data:`STATE_BLOCKS`); the
+sampled engines keep the two plants' ``(q, dq)`` and the controller's record instead.
+Every engine writes one row of :data:`armsync.result.SIGNALS` per sample through
+:func:`write_signals`, whose parameters are those names in that order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba.extending import register_jitable
+
+from armsync.config import Scenario
+from armsync.linalg import put
+from armsync.models.base import ArmModel, Array
+from armsync.result import SIGNALS, ArmName, Failure, Status
+
+#: Blocks of the continuous state ``y``, each of length ``n``, in order.
+STATE_BLOCKS = ("q_m", "dq_m", "q_v", "z", "q", "dq")
+#: Arms by the index the compiled loops report: 0 leader, 1 virtual, 2 follower.
+ARM_NAMES: tuple[ArmName, ...] = ("leader", "virtual", "follower")
+#: Failure codes of :func:`check_block` (0: none).
+FAIL_REASONS = {1: "non-finite state", 2: "state beyond the divergence bound",
+                3: "singular configuration: singularity measure below the threshold"}
+
+
+@register_jitable
+def split_state(y: Array, n: int) -> tuple[Array, Array, Array, Array, Array, Array]:
+    """Split ``y`` into ``(q_m, dq_m, q_v, z, q, dq)`` (views)."""
+    return y[0:n], y[n:2 * n], y[2 * n:3 * n], y[3 * n:4 * n], y[4 * n:5 * n], y[5 * n:6 * n]
+
+
+@register_jitable
+def write_signals(row: Array, x_d: Array, dx_d: Array, x_m: Array, dx_m: Array, x_v: Array,
+                  dx_v: Array, x: Array, dx: Array, e_v: Array, z: Array, e: Array, s: Array,
+                  q_m: Array, dq_m: Array, q_v: Array, q: Array, dq: Array, tau_m: Array,
+                  tau: Array) -> None:
+    """One sample of every signal into ``row`` (shape ``(len(SIGNALS), n)``), in order."""
+    put(row[0], x_d)
+    put(row[1], dx_d)
+    put(row[2], x_m)
+    put(row[3], dx_m)
+    put(row[4], x_v)
+    put(row[5], dx_v)
+    put(row[6], x)
+    put(row[7], dx)
+    put(row[8], e_v)
+    put(row[9], z)
+    put(row[10], e)
+    put(row[11], s)
+    put(row[12], q_m)
+    put(row[13], dq_m)
+    put(row[14], q_v)
+    put(row[15], q)
+    put(row[16], dq)
+    put(row[17], tau_m)
+    put(row[18], tau)
+
+
+@register_jitable
+def check_block(q: Array, dq: Array, measure: float, thr: float, bound: float) -> int:
+    """Failure code of one arm's ``(q, dq)`` (``(q_v, z)`` for the virtual one).
+
+    0 ok, 1 non-finite, 2 beyond ``bound``, 3 singular (``measure < thr``).
+    """
+    for i in range(len(q)):
+        if not (np.isfinite(q[i]) and np.isfinite(dq[i])):
+            return 1
+    for i in range(len(q)):
+        if abs(q[i]) > bound or abs(dq[i]) > bound:
+            return 2
+    if measure < thr:
+        return 3
+    return 0
+
+
+def rows_to_signals(rows: Array, signals: dict[str, Array], filled: int) -> None:
+    """Copy the first ``filled`` rows of a ``(N, len(SIGNALS), n)`` array into ``signals``."""
+    for i, name in enumerate(SIGNALS):
+        signals[name][:filled] = rows[:filled, i, :]
+
+
+def initial_state(sc: Scenario) -> Array:
+    """``y(0)``: inverse kinematics of the initial positions (elbow branch of each arm)."""
+    ini = sc.initial
+    q_m0 = sc.leader.inverse_kinematics(np.asarray(ini.x_m))
+    q_v0 = sc.leader.inverse_kinematics(np.asarray(ini.x_v))
+    q0 = sc.follower.inverse_kinematics(np.asarray(ini.x))
+    zeros = np.zeros(sc.leader.n)
+    return np.concatenate([q_m0, zeros, q_v0, np.asarray(ini.z, dtype=float), q0, zeros])
+
+
+def arms(sc: Scenario) -> tuple[tuple[ArmName, ArmModel, int], ...]:
+    """Each arm with the model whose singularities matter and the offset of its q in y."""
+    n = sc.leader.n
+    return (("leader", sc.leader, 0), ("virtual", sc.leader, 2 * n),
+            ("follower", sc.follower, 4 * n))
+
+
+def sample_times(sc: Scenario) -> Array:
+    """The output (and controller) sample instants ``k / rate``, ``k = 0 .. N-1``."""
+    return np.arange(sc.simulation.n_samples) / sc.simulation.sample_rate_hz
+
+
+def status_of(failure: Failure | None) -> Status:
+    """``"ok"``, ``"singular"`` or ``"diverged"`` for a run's failure."""
+    if failure is None:
+        return "ok"
+    return "singular" if failure.reason.startswith("singular") else "diverged"
+
+
+def failure_of(sc: Scenario, code: int, arm: int, t: float) -> Failure:
+    """The failure record of a compiled loop's ``(code, arm)`` at ``t``."""
+    reason = FAIL_REASONS[code]
+    if code == 2:
+        reason = f"{reason} {sc.simulation.divergence_bound:g}"
+    elif code == 3:
+        reason = (f"singular configuration: singularity measure below "
+                  f"{sc.simulation.singular_threshold:g}")
+    return Failure(ARM_NAMES[arm], t, reason)
+
+
+def worst_arm(sc: Scenario, y: Array) -> ArmName:
+    """The arm whose state block is largest (or non-finite)."""
+    n = sc.leader.n
+    sizes = []
+    for arm, _, off in arms(sc):
+        block = y[off:off + 2 * n]
+        sizes.append((np.inf if not np.all(np.isfinite(block)) else float(np.max(np.abs(block))),
+                      arm))
+    return max(sizes)[1]

@@ -1,0 +1,55 @@
+"""The closed loop of two-link (``Planar2``) arms, compiled with numba.
+
+Nothing here is a law: :func:`armsync.engines.loop.make_loop` composes the laws of
+:mod:`armsync.control` with the closed-form terms of :mod:`armsync.models.planar2`, and
+this module compiles the result. Each entry point takes the parameter and state
+records as one-element structured arrays (one unboxing each) and passes their element
+on; ``c_m``, ``c`` are the arms' coefficient vectors (``Planar2.coeffs``) as the laws
+know them, ``c_pm``, ``c_p`` as the plants have them.
+"""
+
+from __future__ import annotations
+
+import numba
+
+from armsync.engines.loop import make_loop
+from armsync.models import planar2 as P2
+
+jit = numba.njit(cache=True, nogil=True)
+
+_LOOP = make_loop(P2.kinematics, P2.terms, P2.singularity_measure)
+_rhs, _signals_at, _sampled = _LOOP.rhs, _LOOP.signals_at, _LOOP.sampled_loop
+_step, _follower_side, _rk4 = _LOOP.controller_step, _LOOP.follower_side, _LOOP.plant_rk4
+
+
+@jit
+def rhs(t, y, phase, PL, PF, c_m, c, c_pm, c_p):  # noqa: ANN001, ANN201
+    """The continuous closed loop ``dy/dt`` (:func:`~armsync.engines.loop.make_loop`)."""
+    return _rhs(t, y, phase, PL[0], PF[0], c_m, c, c_pm, c_p)
+
+
+@jit
+def signals_at(t, y, PL, PF, c_m, c, row):  # noqa: ANN001, ANN201
+    """The signals of the continuous loop at one sample, into ``row``."""
+    _signals_at(t, y, PL[0], PF[0], c_m, c, row)
+
+
+@jit
+def sampled_loop(PL, PF, S, c_m, c, c_pm, c_p, q_m, dq_m, q, dq, times, substeps, thr,  # noqa: ANN001, ANN201, E501
+                 bound, out):
+    """The sampled-data loop with ideal sensors; returns ``(filled, code, arm)``."""
+    return _sampled(PL[0], PF[0], S[0], c_m, c, c_pm, c_p, (q_m[0], q_m[1]),
+                    (dq_m[0], dq_m[1]), (q[0], q[1]), (dq[0], dq[1]), times, substeps, thr,
+                    bound, out)
+
+
+@jit
+def controller_step(PF, S, t, c_m, c, q_m, q, dq, dx_m, D):  # noqa: ANN001, ANN201
+    """One sample of the embeddable controller: ``S`` and ``D`` are written."""
+    _step(PF[0], S[0], t, c_m, c, q_m, q, dq, dx_m, D)
+
+
+@jit
+def plant_rk4(c, q, dq, tau, h, substeps):  # noqa: ANN001, ANN201
+    """One arm's plant, Eq. (1), advanced by RK4 over ``h`` with ``tau`` held."""
+    return _rk4(c, q, dq, tau, h, substeps)
