@@ -25,48 +25,27 @@ References
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
 from armsync.config import Scenario
-from armsync.control.follower import follower_torque
-from armsync.control.virtual import virtual_manipulator
+from armsync.control.params import follower_params, initial_virtual_state
+from armsync.control.sync import DIAGNOSTICS, make_follower_side
 from armsync.errors import InputError
-from armsync.models.base import Array
+from armsync.models.base import Array, arm_dynamics, arm_kinematics
 from armsync.numeric import all_finite
 
 Backend = Literal["auto", "numba", "fused", "numpy"]
 
+#: The controller sample of the numpy path, for any pair of ArmModel objects.
+_, numpy_controller_step = make_follower_side(arm_kinematics, arm_dynamics)
+
+__all__ = ["DIAGNOSTICS", "NonFiniteCommand", "SyncController", "resolve_backend"]
+
 
 class NonFiniteCommand(RuntimeError):
     """The laws produced a non-finite torque; it is never sent (the message has the state)."""
-
-#: Names of the diagnostics of the last step, in the order of :attr:`SyncController.last`.
-DIAGNOSTICS = ("tau", "x_m", "x_v", "dx_v", "e_v", "z", "x", "dx", "e", "s")
-
-
-def clamp_to_reach(model: object, x: Array, dx: Array, margin: float) -> tuple[Array, Array]:
-    """A two-link follower's target clamped to its annulus of reach, shrunk by ``margin``.
-
-    Outside, ``x`` is projected radially onto the boundary and the component of ``dx``
-    pointing further out is removed, so the target and the command stay bounded. Other
-    arms are returned unchanged.
-    """
-    from armsync.models.planar2 import Planar2
-
-    if not isinstance(model, Planar2):
-        return x, dx
-    r = float(np.hypot(x[0], x[1]))
-    r_hi = model.a1 + model.a2 - margin
-    r_lo = abs(model.a1 - model.a2) + margin
-    if r_lo <= r <= r_hi or r == 0.0:
-        return x, dx
-    u = x / r
-    bound = r_hi if r > r_hi else r_lo
-    radial = float(u @ dx)
-    outward = radial > 0 if r > r_hi else radial < 0
-    return u * bound, (dx - radial * u) if outward else dx
 
 
 def numba_available() -> bool:
@@ -85,11 +64,12 @@ def _pose_pair(sc: Scenario) -> bool:
 
 
 def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused", "numpy"]:
-    """The implementation a scenario gets.
+    """The implementation a scenario gets (the only place a backend is chosen).
 
     ``"auto"``: ``"numba"`` (everything compiled) for two-link scenarios, ``"fused"``
     (fewest Pinocchio calls + one compiled call for the laws) for 6-DOF ``pose-zyx``
-    URDF pairs, ``"numpy"`` otherwise or without numba.
+    URDF pairs, ``"numpy"`` otherwise or without numba. Every backend runs the same
+    functions of :mod:`armsync.control`, compiled or not.
     """
     from armsync.models.planar2 import Planar2
 
@@ -98,9 +78,7 @@ def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused",
         raise InputError("simulation.backend: 'numba' covers two-link (Planar2) arms only")
     if backend == "fused" and not _pose_pair(sc):
         raise InputError("simulation.backend: 'fused' covers 6-DOF pose-zyx URDF arms only")
-    safety = sc.safety
-    if backend == "numpy" or not numba_available() or safety.dls_threshold > 0 \
-            or safety.workspace_margin > 0:  # the safety options are in the numpy laws
+    if backend == "numpy" or not numba_available():
         return "numpy"
     if two_link:
         return "numba"
@@ -114,8 +92,8 @@ class SyncController:
     ----------
     scenario : Scenario
         Supplies the leader's kinematics, the follower's model and all gains.
-    backend : {"auto", "numba", "numpy"}
-        Implementation of the step (same equations).
+    backend : {"auto", "numba", "fused", "numpy"}
+        Implementation of the step (the same functions, compiled or not).
     """
 
     def __init__(self, scenario: Scenario, backend: Backend = "auto") -> None:
@@ -123,33 +101,25 @@ class SyncController:
         self.backend = resolve_backend(scenario, backend)
         n = scenario.leader.n
         self.n = n
-        self._diag = np.zeros(2 * n * len(DIAGNOSTICS))
-        self._tau = self._diag[:n]  # a view: written in place by every step
+        self.params = follower_params(scenario)  # the named record the laws read
+        self._D = np.zeros((len(DIAGNOSTICS), n))
+        self._tau = self._D[0]  # a view: written in place by every step
+        self._zero = np.zeros(n)
+        lead, fol = scenario.leader, scenario.follower
         if self.backend == "numba":
-            from armsync.fast import planar2_kernels as K
-            from armsync.fast.pack import pack_follower
+            from armsync.fast import planar2
 
-            self._K = K
-            self._PF = pack_follower(scenario)
-            self._S = np.zeros(K.S_SIZE)
+            self._compiled: Any = planar2.controller_step
+            self._c_m, self._c = lead.coeffs, fol.coeffs  # type: ignore[attr-defined]
         elif self.backend == "fused":
-            from armsync.fast import pose_kernels
+            from armsync.fast import pose
 
-            self._P = pose_kernels
-            fc, lead, fol = scenario.follower_control, scenario.leader, scenario.follower
-            G = np.zeros((8, 6, 6))
-            G[0], G[1] = scenario.virtual.L1, scenario.virtual.L2
-            G[2], G[3], G[4] = fc.K_p, fc.K_d, fc.Lambda
-            G[5] = fol.friction_matrix(np.zeros(6))
-            G[6] = np.diag(fol.armature_vector)  # type: ignore[attr-defined]
-            G[7, :3, :3] = lead.reference_rotation  # type: ignore[attr-defined]
-            G[7, 3:, 3:] = fol.reference_rotation  # type: ignore[attr-defined]
-            self._G = G
-            self._flags = np.array([1.0 if fc.friction_model == "model" else 0.0,
-                                    {"paper": 0.0, "virtual-ff": 1.0, "oracle-ff": 2.0}[fc.law]])
-            self._out = np.zeros((10, 6))
-            self._zero6 = np.zeros(6)
-            self._S6 = np.zeros(pose_kernels.S6_SIZE)
+            self._compiled = pose
+            self._R_m = lead.reference_rotation  # type: ignore[attr-defined]
+            self._R = fol.reference_rotation  # type: ignore[attr-defined]
+            self._F = fol.friction_matrix(self._zero)
+            self._armature = np.diag(fol.armature_vector)  # type: ignore[attr-defined]
+            self._q_v_now = np.zeros(n)
         self.reset()
 
     # -- safety ------------------------------------------------------------------------
@@ -208,44 +178,22 @@ class SyncController:
         qv = (sc.leader.inverse_kinematics(np.asarray(sc.initial.x_v)) if q_v is None
               else np.asarray(q_v, dtype=float))
         zz = np.asarray(sc.initial.z if z is None else z, dtype=float)
-        if self.backend == "numba":
-            S, K = self._S, self._K
-            S[:] = 0.0
-            S[K.S_QV:K.S_QV + 2] = qv
-            S[K.S_Z:K.S_Z + 2] = zz
-        elif self.backend == "fused":
-            self._S6[:] = 0.0
-            self._S6[0:6], self._S6[6:12] = qv, zz
-        else:
-            self._q_v: Array = qv.copy()
-            self._z: Array = zz.copy()
-            self._dq_v: Array = np.zeros(self.n)
-            self._dz: Array = np.zeros(self.n)
-            self._t_last: float | None = None
+        self.state = initial_virtual_state(self.n, qv, zz)  # the record the step advances
 
     @property
     def q_v(self) -> Array:
         """The virtual manipulator's joint positions (a copy)."""
-        if self.backend == "numba":
-            return self._S[self._K.S_QV:self._K.S_QV + 2].copy()
-        if self.backend == "fused":
-            return self._S6[0:6].copy()
-        return self._q_v.copy()
+        return np.array(self.state[0]["q_v"])
 
     @property
     def z(self) -> Array:
         """The integral state ``z`` of Eq. (11) (a copy)."""
-        if self.backend == "numba":
-            return self._S[self._K.S_Z:self._K.S_Z + 2].copy()
-        if self.backend == "fused":
-            return self._S6[6:12].copy()
-        return self._z.copy()
+        return np.array(self.state[0]["z"])
 
     @property
     def last(self) -> dict[str, Array]:
         """Diagnostics of the last step by :data:`DIAGNOSTICS` name (views)."""
-        n = self.n
-        return {name: self._diag[i * n:(i + 1) * n] for i, name in enumerate(DIAGNOSTICS)}
+        return {name: self._D[i] for i, name in enumerate(DIAGNOSTICS)}
 
     # -- the step -------------------------------------------------------------------
     def step(self, t: float, q_m: Array, q: Array, dq: Array) -> Array:
@@ -259,46 +207,34 @@ class SyncController:
                              "it exists for simulation diagnosis only")
         return self.command(t, q_m, q, dq, None)
 
-    def _step_fused(self, t: float, q_m: Array, q: Array, dq: Array, dx_m: Array | None
-                    ) -> Array:
-        S = self._S6
-        if S[25] > 0.5:  # forward Euler of (10)-(11) since the last call
-            S[0:12] += (t - S[24]) * S[12:24]
-        lead, fol = self.scenario.leader, self.scenario.follower
-        H_m = lead.raw_placement(q_m)  # type: ignore[attr-defined]
-        H_v, J6_v = lead.raw_placement_jacobian(S[0:6])  # type: ignore[attr-defined]
-        H, J6, dJ6, M, C, g = fol.raw_terms(q, dq)  # type: ignore[attr-defined]
-        self._P.controller_step6(H_m, H_v, J6_v, H, J6, dJ6, M, C, g, S, t, dq, self._G,
-                                 self._flags, self._zero6 if dx_m is None else dx_m,
-                                 self._out, self._diag)
-        return self._tau
+    def law_step(self, t: float, q_m: Array, q: Array, dq: Array,
+                 dx_m: Array | None = None) -> Array:
+        """The bare laws, without the safety layer: one sample of (10)-(11) and (21)-(28).
+
+        ``dx_m`` (the true leader velocity) is read only by the ``oracle-ff`` law, which
+        exists for simulation diagnosis. Returns the torque view :attr:`last` ``["tau"]``.
+        """
+        return self._step(t, q_m, q, dq, dx_m)
 
     def _step(self, t: float, q_m: Array, q: Array, dq: Array, dx_m: Array | None) -> Array:
-        """:meth:`step`, with the true ``dx_m`` for the simulator's ``oracle-ff`` runs."""
+        v = self._zero if dx_m is None else dx_m
         if self.backend == "numba":
-            d0, d1 = (0.0, 0.0) if dx_m is None else (float(dx_m[0]), float(dx_m[1]))
-            self._K.controller_step(self._PF, self._S, t, q_m[0], q_m[1], q[0], q[1], dq[0],
-                                    dq[1], d0, d1, self._diag)
-            return self._tau
-        if self.backend == "fused":
-            return self._step_fused(t, q_m, q, dq, dx_m)
-        sc = self.scenario
-        if self._t_last is not None:  # forward Euler of (10)-(11) since the last call
-            h = t - self._t_last
-            self._q_v = self._q_v + h * self._dq_v
-            self._z = self._z + h * self._dz
-        x_m = sc.leader.fk(q_m)
-        thr = sc.safety.dls_threshold
-        vm = virtual_manipulator(sc.leader, sc.virtual, self._q_v, self._z, x_m, thr)
-        law = sc.follower_control.law
-        v_ff = None if law == "paper" else vm.dx_v if law == "virtual-ff" else dx_m
-        x_t, dx_t = vm.x_v, vm.dx_v
-        if sc.safety.workspace_margin > 0:
-            x_t, dx_t = clamp_to_reach(sc.follower, x_t, dx_t, sc.safety.workspace_margin)
-        fo = follower_torque(sc.follower, sc.follower_control, sc.virtual, q, dq, x_t, dx_t,
-                             vm.e_v, self._z, v_ff, thr)
-        self._dq_v, self._dz, self._t_last = vm.dq_v, vm.dz, t
-        for i, value in enumerate((fo.tau, x_m, vm.x_v, vm.dx_v, vm.e_v, self._z, fo.x, fo.dx,
-                                   fo.e, fo.s)):
-            self._diag[i * self.n:(i + 1) * self.n] = value
+            self._compiled(self.params, self.state, t, self._c_m, self._c, q_m, q, dq, v,
+                           self._D)
+        elif self.backend == "fused":
+            self._step_fused(t, q_m, q, dq, v)
+        else:
+            sc = self.scenario
+            numpy_controller_step(self.params[0], self.state[0], t, sc.leader, sc.follower,
+                                  np.asarray(q_m, dtype=float), np.asarray(q, dtype=float),
+                                  np.asarray(dq, dtype=float), v, self._D)
         return self._tau
+
+    def _step_fused(self, t: float, q_m: Array, q: Array, dq: Array, dx_m: Array) -> None:
+        pose, lead, fol = self._compiled, self.scenario.leader, self.scenario.follower
+        pose.virtual_position(self.state, t, self._q_v_now)
+        H_m = lead.raw_placement(q_m)  # type: ignore[attr-defined]
+        H_v, J6_v = lead.raw_placement_jacobian(self._q_v_now)  # type: ignore[attr-defined]
+        H, J6, dJ6, M, C, g = fol.raw_terms(q, dq)  # type: ignore[attr-defined]
+        pose.controller_step(self.params, self.state, t, self._R_m, self._R, H_m, H_v, J6_v, H,
+                             J6, dJ6, M + self._armature, C, self._F, g, dq, dx_m, self._D)

@@ -17,6 +17,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from armsync.errors import InputError
+from armsync.integrate import make_rk4
 from armsync.models.base import ArmModel, Array
 from armsync.models.planar2 import Planar2
 from armsync.opspace import joint_acceleration
@@ -48,28 +49,28 @@ class Plant(Protocol):
         ...
 
 
+#: RK4 of Eq. (1) for any ArmModel object (the numpy path of the one plant step).
+numpy_rk4 = make_rk4(joint_acceleration)
+
+
 class OdePlant:
     """RK4 on Eq. (1) of ``model`` with ``substeps`` steps per call.
 
-    For a two-link arm, with numba available and ``compiled`` left true, the step is the
-    compiled :func:`armsync.fast.planar2_kernels.arm_rk4` (the same RK4 as the compiled
-    sampled loop: 1.8 us a step against 139 us for the numpy one); otherwise numpy.
+    The step is :func:`armsync.integrate.make_rk4` of the model's forward dynamics:
+    compiled (:func:`armsync.fast.planar2.plant_rk4`) for a two-link arm when
+    ``compiled`` is left true, the same source in numpy otherwise.
     """
 
     def __init__(self, model: ArmModel, q: Array, dq: Array, substeps: int,
                  compiled: bool = True) -> None:
         self.model, self.substeps = model, substeps
         self._q, self._dq = q.copy(), dq.copy()
-        self._kernel: Any = None
+        self._c: Any = model
+        self._rk4: Any = numpy_rk4
         if compiled and isinstance(model, Planar2):
-            from armsync.controller import numba_available
+            from armsync.fast import planar2
 
-            if numba_available():
-                from armsync.fast import planar2_kernels
-
-                self._kernel = planar2_kernels.arm_rk4
-                self._c = model.coeffs
-                self._w = np.concatenate([self._q, self._dq])
+            self._rk4, self._c = planar2.plant_rk4, model.coeffs
 
     @property
     def q(self) -> Array:
@@ -81,25 +82,11 @@ class OdePlant:
         """Joint velocities."""
         return self._dq
 
-    def _f(self, q: Array, dq: Array, tau: Array) -> tuple[Array, Array]:
-        return dq, joint_acceleration(self.model, q, dq, tau)
-
     def step(self, tau: Array, h: float) -> None:
-        """Classical RK4, ``substeps`` steps of ``h / substeps``."""
-        if self._kernel is not None:
-            self._kernel(self._c, self._w, float(tau[0]), float(tau[1]), h, self.substeps)
-            self._q, self._dq = self._w[0:2].copy(), self._w[2:4].copy()
-            return
-        dt = h / self.substeps
-        q, dq = self._q, self._dq
-        for _ in range(self.substeps):
-            a1, b1 = self._f(q, dq, tau)
-            a2, b2 = self._f(q + 0.5 * dt * a1, dq + 0.5 * dt * b1, tau)
-            a3, b3 = self._f(q + 0.5 * dt * a2, dq + 0.5 * dt * b2, tau)
-            a4, b4 = self._f(q + dt * a3, dq + dt * b3, tau)
-            q = q + (dt / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-            dq = dq + (dt / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-        self._q, self._dq = q, dq
+        """Classical RK4, ``substeps`` steps of ``h / substeps``, ``tau`` held."""
+        q, dq = self._rk4(self._c, self._q, self._dq, np.asarray(tau, dtype=float), h,
+                          self.substeps)
+        self._q, self._dq = np.array(q), np.array(dq)
 
 
 def planar2_mjcf(p: Planar2, timestep: float, integrator: str) -> str:

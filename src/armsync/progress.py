@@ -41,3 +41,19 @@ def time_bar(t_end: float, desc: str, quiet: bool) -> Iterator[Callable[[float],
         yield progress
     finally:
         bar.close()
+
+
+#: ``progress(t)`` is told the simulated time reached [s], at most ~200 times a run.
+Progress = Callable[[float], None]
+
+
+class Ticker:
+    """Calls ``progress(t)`` when ``t`` has advanced by 0.5 % of ``t_end`` (or at the end)."""
+
+    def __init__(self, progress: Progress | None, t_end: float) -> None:
+        self.progress, self.step, self.next = progress, 0.005 * t_end, 0.0
+
+    def __call__(self, t: float) -> None:
+        if self.progress is not None and t >= self.next:
+            self.next = t + self.step
+            self.progress(t)

@@ -25,7 +25,7 @@ from armsync.control.sync import make_follower_side
 from armsync.engines.state import check_block, split_state, write_signals
 from armsync.integrate import make_rk4
 from armsync.linalg import fresh, mv, put
-from armsync.models.base import Array
+from armsync.models.base import Array, arm_dynamics, arm_kinematics, arm_singularity
 from armsync.opspace import forward_dynamics, joint_torque, opspace_from_joint
 from armsync.path import line_point, trapezoid_arc
 
@@ -117,7 +117,7 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
         failure code, arm)`` with the codes of :func:`check_block` and arms 0 leader,
         1 virtual, 2 follower.
         """
-        n = q.size
+        n = len(q)
         D = np.empty((10, n))
         for k in range(times.size):
             t = times[k]
@@ -144,3 +144,7 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
 
     return Loop(leader_command, follower_side, controller_step, plant_accel, plant_rk4, rhs,
                 signals_at, sampled_loop)
+
+
+#: The loop of the numpy path: any ArmModel objects as the arms' parameters.
+NUMPY_LOOP = make_loop(arm_kinematics, arm_dynamics, arm_singularity)

@@ -52,4 +52,4 @@ def controller_step(PF, S, t, c_m, c, q_m, q, dq, dx_m, D):  # noqa: ANN001, ANN
 @jit
 def plant_rk4(c, q, dq, tau, h, substeps):  # noqa: ANN001, ANN201
     """One arm's plant, Eq. (1), advanced by RK4 over ``h`` with ``tau`` held."""
-    return _rk4(c, q, dq, tau, h, substeps)
+    return _rk4(c, (q[0], q[1]), (dq[0], dq[1]), tau, h, substeps)

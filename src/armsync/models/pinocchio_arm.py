@@ -39,6 +39,16 @@ import numpy as np
 import pinocchio as pin
 
 from armsync.models.base import Array
+from armsync.models.pose import (
+    matrix_from_zyx,
+    pose_jacobian,
+    pose_jacobian_dot,
+    pose_of,
+    pose_terms,
+    zyx_from_matrix,
+)
+
+__all__ = ["PinocchioArm", "matrix_from_zyx", "zyx_from_matrix"]
 
 Coordinates = Literal["pose-zyx", "planar-xy", "planar-xyphi"]
 COORDINATE_DIMS: dict[str, int] = {"pose-zyx": 6, "planar-xy": 2, "planar-xyphi": 3}
@@ -79,41 +89,6 @@ def resolve_urdf(urdf: str) -> Path:
     if not path.is_file():
         raise ValueError(f"urdf: {urdf!r} is neither one of {', '.join(ROBOTS)} nor a file")
     return path
-
-
-def zyx_from_matrix(R: Array) -> Array:
-    """ZYX Euler angles ``(alpha, beta, gamma)`` with ``R = Rz(alpha) Ry(beta) Rx(gamma)``."""
-    beta = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
-    alpha = math.atan2(R[1, 0], R[0, 0])
-    gamma = math.atan2(R[2, 1], R[2, 2])
-    return np.array([alpha, beta, gamma])
-
-
-def matrix_from_zyx(phi: Array) -> Array:
-    """Rotation matrix ``Rz(alpha) Ry(beta) Rx(gamma)``."""
-    a, b, c = phi
-    ca, sa, cb, sb, cc, sc = (math.cos(a), math.sin(a), math.cos(b), math.sin(b),
-                              math.cos(c), math.sin(c))
-    return np.array([[ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc],
-                     [sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc],
-                     [-sb, cb * sc, cb * cc]])
-
-
-def zyx_rate_matrix(phi: Array) -> Array:
-    """``T(phi)`` with ``omega = T(phi) dphi`` (omega in the fixed frame)."""
-    a, b = phi[0], phi[1]
-    ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)
-    return np.array([[0.0, -sa, ca * cb], [0.0, ca, sa * cb], [1.0, 0.0, -sb]])
-
-
-def zyx_rate_matrix_dot(phi: Array, dphi: Array) -> Array:
-    """Time derivative of :func:`zyx_rate_matrix` along ``dphi``."""
-    a, b = phi[0], phi[1]
-    da, db = dphi[0], dphi[1]
-    ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)
-    return np.array([[0.0, -ca * da, -sa * cb * da - ca * sb * db],
-                     [0.0, -sa * da, ca * cb * da - sa * sb * db],
-                     [0.0, 0.0, -cb * db]])
 
 
 def _per_joint(value: Any, n: int, name: str) -> Array:
@@ -237,7 +212,7 @@ class PinocchioArm:
     def _coords(self, M: Any) -> Array:
         p, R = M.translation, M.rotation
         if self.coordinates == "pose-zyx":
-            return np.concatenate([p, zyx_from_matrix(self._R_ref.T @ R)])
+            return pose_of(M.homogeneous, self._R_ref)
         if self.coordinates == "planar-xy":
             return p[:2].copy()
         return np.array([p[0], p[1], math.atan2(R[1, 0], R[0, 0])])
@@ -279,9 +254,7 @@ class PinocchioArm:
             return J6[:2].copy()
         if self.coordinates == "planar-xyphi":
             return J6[[0, 1, 5]].copy()
-        phi = self.fk(q)[3:]
-        J_phi = np.linalg.solve(zyx_rate_matrix(phi), self._R_ref.T @ J6[3:])
-        return np.vstack([J6[:3], J_phi])
+        return pose_jacobian(J6, self.fk(q)[3:], self._R_ref)
 
     def jacobian_dot(self, q: Array, dq: Array) -> Array:
         """Time derivative of :meth:`jacobian` along ``dq``."""
@@ -293,15 +266,8 @@ class PinocchioArm:
             return dJ6[:2].copy()
         if self.coordinates == "planar-xyphi":
             return dJ6[[0, 1, 5]].copy()
-        J6 = self._geometric(q)
         phi = self.fk(q)[3:]
-        T = zyx_rate_matrix(phi)
-        J_w = self._R_ref.T @ J6[3:]
-        J_phi = np.linalg.solve(T, J_w)
-        dT = zyx_rate_matrix_dot(phi, J_phi @ dq)
-        # d/dt (T^-1 J_w) = T^-1 (dJ_w - dT T^-1 J_w)
-        dJ_phi = np.linalg.solve(T, self._R_ref.T @ dJ6[3:] - dT @ J_phi)
-        return np.vstack([dJ6[:3], dJ_phi])
+        return pose_jacobian_dot(self.jacobian(q), dJ6, phi, dq, self._R_ref)
 
     # -- dynamics ---------------------------------------------------------------
     def mass_matrix(self, q: Array) -> Array:
@@ -359,6 +325,17 @@ class PinocchioArm:
         C = pin.computeCoriolisMatrix(m, d, q, dq)
         g = pin.computeGeneralizedGravity(m, d, q)
         return H, J6, dJ6, M, C, g
+
+    def terms(self, q: Array, dq: Array) -> tuple[Array, ...]:
+        """``(x, J, dJ, M, C, F, g)`` in one Pinocchio pass (pose coordinates), else per term."""
+        if self.coordinates != "pose-zyx":
+            return (self.fk(q), self.jacobian(q), self.jacobian_dot(q, dq), self.mass_matrix(q),
+                    self.coriolis_matrix(q, dq), self.friction_matrix(q), self.gravity(q))
+        H, J6, dJ6, M, C, g = self.raw_terms(q, dq)
+        x, J, dJ = pose_terms(np.asarray(H), np.asarray(J6), np.asarray(dJ6), dq, self._R_ref)
+        M = np.array(M)
+        M[np.diag_indices_from(M)] += self._armature
+        return x, J, dJ, M, np.array(C), self._F, np.array(g)
 
     @property
     def armature_vector(self) -> Array:

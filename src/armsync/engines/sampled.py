@@ -1,0 +1,55 @@
+"""The sampled-data engine with ideal sensors and actuators.
+
+Both controllers are evaluated at the sample instants; torques are held (ZOH); the
+virtual manipulator's state is advanced by forward Euler of (10)-(11), as a
+discrete-time implementation would; the arms are integrated by RK4 with
+``plant_substeps`` steps per sample. The loop is
+:func:`~armsync.engines.loop.make_loop`'s ``sampled_loop``: compiled end to end for
+two-link arms, the same source in numpy otherwise.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from armsync.config import Scenario
+from armsync.control.params import initial_virtual_state
+from armsync.engines.loop import NUMPY_LOOP
+from armsync.engines.params import loop_args
+from armsync.engines.state import failure_of, initial_state, rows_to_signals, sample_times, \
+    split_state
+from armsync.models.base import Array
+from armsync.progress import Ticker
+from armsync.result import SIGNALS, Failure
+
+
+def run(sc: Scenario, signals: dict[str, Array], tick: Ticker
+        ) -> tuple[int, Failure | None, dict[str, Any]]:
+    """Run the loop; returns the samples filled, the failure and no hardware data.
+
+    (The loop reports its progress only at its end.)
+    """
+    st, n = sc.simulation, sc.leader.n
+    grid = sample_times(sc)
+    q_m, dq_m, q_v, z, q, dq = split_state(initial_state(sc), n)
+    S = initial_virtual_state(n, q_v, z)
+    a = loop_args(sc)
+    rows = np.full((grid.size, len(SIGNALS), n), np.nan)
+    if a.compiled:
+        from armsync.fast import planar2
+
+        filled, code, arm = planar2.sampled_loop(a.PL, a.PF, S, a.c_m, a.c, a.c_pm, a.c_p,
+                                                 q_m, dq_m, q, dq, grid, st.plant_substeps,
+                                                 st.singular_threshold, st.divergence_bound,
+                                                 rows)
+    else:
+        filled, code, arm = NUMPY_LOOP.sampled_loop(
+            a.PL[0], a.PF[0], S[0], a.c_m, a.c, a.c_pm, a.c_p, q_m.copy(), dq_m.copy(),
+            q.copy(), dq.copy(), grid, st.plant_substeps, st.singular_threshold,
+            st.divergence_bound, rows)
+    rows_to_signals(rows, signals, filled)
+    if code == 0:
+        return filled, None, {}
+    return filled, failure_of(sc, code, arm, float(grid[filled])), {}

@@ -1,0 +1,58 @@
+"""The 6-DOF controller step of URDF arms in pose coordinates, compiled with numba.
+
+Pinocchio computes the joint-space terms in the fewest calls
+(:meth:`~armsync.models.pinocchio_arm.PinocchioArm.raw_terms`); everything after that,
+the pose coordinates (:mod:`armsync.models.pose`), the operational-space transform
+(:func:`armsync.opspace.opspace_from_joint`) and the laws
+(:func:`armsync.control.sync.sync_law`), runs here in one compiled call. Nothing here is
+a law: it composes and compiles the functions the numpy path calls.
+"""
+
+from __future__ import annotations
+
+import numba
+
+from armsync.control.sync import advance_virtual, store_virtual, sync_law
+from armsync.linalg import mv, put
+from armsync.models.pose import pose_jacobian, pose_of, pose_terms
+from armsync.opspace import opspace_from_joint
+
+jit = numba.njit(cache=True, nogil=True)
+
+
+@jit
+def virtual_position(S, t, out):  # noqa: ANN001, ANN201
+    """``q_v`` at ``t`` (forward Euler of (10) from the last sample) into ``out``."""
+    put(out, advance_virtual(S[0], t)[0])
+
+
+@jit
+def controller_step(PF, S, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, C, F, g,  # noqa: ANN001, ANN201, E501
+                    dq, dx_m, D):
+    """One controller sample from Pinocchio's frame and joint-space terms.
+
+    ``H_v``, ``J6_v`` are the leader's at ``q_v(t)`` (:func:`virtual_position`); ``M``
+    includes the armature. Writes the new state into ``S`` and the diagnostics rows
+    (:data:`armsync.control.sync.DIAGNOSTICS`) into ``D``.
+    """
+    P, s = PF[0], S[0]
+    q_v, z = advance_virtual(s, t)
+    x_m = pose_of(H_m, R_ref_m)
+    x_v = pose_of(H_v, R_ref_m)
+    J_v = pose_jacobian(J6_v, x_v[3:], R_ref_m)
+    x, J, dJ = pose_terms(H, J6, dJ6, dq, R_ref)
+    M_x, C_x, F_x, g_x, _ = opspace_from_joint(M, C, F, g, J, dJ, P["dls_threshold"])
+    dx = mv(J, dq)
+    tau, dq_v, dz, dx_v, e_v, e, sv = sync_law(P, q_v, z, x_m, x_v, J_v, x, dx, J, M_x, C_x,
+                                               F_x, g_x, dx_m)
+    store_virtual(s, t, q_v, z, dq_v, dz)
+    put(D[0], tau)
+    put(D[1], x_m)
+    put(D[2], x_v)
+    put(D[3], dx_v)
+    put(D[4], e_v)
+    put(D[5], z)
+    put(D[6], x)
+    put(D[7], dx)
+    put(D[8], e)
+    put(D[9], sv)
