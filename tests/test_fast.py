@@ -116,7 +116,7 @@ def test_compiled_ode_plant_equals_the_numpy_plant(paper: Scenario, arm: str) ->
     rng = np.random.default_rng(7)
     q0, dq0 = np.array([0.3, 1.2]), np.array([0.1, -0.2])
     fast, ref = OdePlant(model, q0, dq0, 2), OdePlant(model, q0, dq0, 2, compiled=False)
-    assert fast._kernel is not None and ref._kernel is None
+    assert fast._c is model.coeffs and ref._c is model  # compiled and numpy paths
     for _ in range(2000):
         tau = rng.normal(0.0, 500.0, 2)
         fast.step(tau, 1e-3)

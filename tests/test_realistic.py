@@ -13,7 +13,7 @@ from armsync.hardware import ActuatorSettings, PlantSettings, SensorSettings
 from armsync.models import Planar2
 from armsync.opspace import opspace_terms
 from armsync.result import Result, empty_signals
-from armsync.simulator import _sampled_hardware
+from armsync.engines import realistic
 from tests.conftest import with_sim
 
 #: ODE and MuJoCo both take RK4 steps of 0.5 ms on the same rigid bodies once the rotor
@@ -82,7 +82,7 @@ def test_hardware_loop_with_ideal_parts_is_the_standard_loop(paper: Scenario) ->
     sc = with_sim(paper, mode="sampled", t_end=2.0)
     ref = armsync.simulate(sc)
     sig = empty_signals(sc.simulation.n_samples, 2)
-    filled, failure = _sampled_hardware(sc, sig)
+    filled, failure, _ = realistic.run(sc, sig)
     assert failure is None and filled == ref.t.size
     for key in ref.signals:
         assert np.max(np.abs(sig[key] - ref[key])) <= 1e-12 * max(1.0, np.max(np.abs(ref[key])))

@@ -114,12 +114,7 @@ class SyncController:
         elif self.backend == "fused":
             from armsync.fast import pose
 
-            self._compiled = pose
-            self._R_m = lead.reference_rotation  # type: ignore[attr-defined]
-            self._R = fol.reference_rotation  # type: ignore[attr-defined]
-            self._F = fol.friction_matrix(self._zero)
-            self._armature = np.diag(fol.armature_vector)  # type: ignore[attr-defined]
-            self._q_v_now = np.zeros(n)
+            self._compiled = pose.controller_step
         self.reset()
 
     # -- safety ------------------------------------------------------------------------
@@ -222,19 +217,12 @@ class SyncController:
             self._compiled(self.params, self.state, t, self._c_m, self._c, q_m, q, dq, v,
                            self._D)
         elif self.backend == "fused":
-            self._step_fused(t, q_m, q, dq, v)
+            sc = self.scenario
+            self._compiled(self.params[0], self.state[0], t, sc.leader, sc.follower,
+                           q_m, q, dq, v, self._D)
         else:
             sc = self.scenario
             numpy_controller_step(self.params[0], self.state[0], t, sc.leader, sc.follower,
                                   np.asarray(q_m, dtype=float), np.asarray(q, dtype=float),
                                   np.asarray(dq, dtype=float), v, self._D)
         return self._tau
-
-    def _step_fused(self, t: float, q_m: Array, q: Array, dq: Array, dx_m: Array) -> None:
-        pose, lead, fol = self._compiled, self.scenario.leader, self.scenario.follower
-        pose.virtual_position(self.state, t, self._q_v_now)
-        H_m = lead.raw_placement(q_m)  # type: ignore[attr-defined]
-        H_v, J6_v = lead.raw_placement_jacobian(self._q_v_now)  # type: ignore[attr-defined]
-        H, J6, dJ6, M, C, g = fol.raw_terms(q, dq)  # type: ignore[attr-defined]
-        pose.controller_step(self.params, self.state, t, self._R_m, self._R, H_m, H_v, J6_v, H,
-                             J6, dJ6, M + self._armature, C, self._F, g, dq, dx_m, self._D)

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numpy as np
 from numba.extending import register_jitable
 
 from armsync.linalg import add_diag, inv, mm, mtv, mv, sigma_min, solve, sub, tr

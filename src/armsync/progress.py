@@ -54,6 +54,7 @@ class Ticker:
         self.progress, self.step, self.next = progress, 0.005 * t_end, 0.0
 
     def __call__(self, t: float) -> None:
+        """Report ``t`` if it is far enough past the last report."""
         if self.progress is not None and t >= self.next:
             self.next = t + self.step
             self.progress(t)

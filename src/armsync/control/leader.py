@@ -38,7 +38,7 @@ def leader_torque(
     model: ArmModel, gains: LeaderGains, q_m: Array, dq_m: Array,
     x_d: Array, dx_d: Array, ddx_d: Array,
 ) -> Array:
-    """Joint torques of the leader's tracker for any :class:`ArmModel` (calls :func:`leader_law`)."""
+    """Joint torques of the leader's tracker for any :class:`ArmModel` (:func:`leader_law`)."""
     op = opspace_terms(model, q_m, dq_m)
     tau_x = leader_law(op.x, op.dx, op.M_x, op.C_x, op.F_x, op.g_x, x_d, dx_d, ddx_d,
                        gains.K_p, gains.K_d)

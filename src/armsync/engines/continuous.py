@@ -8,6 +8,7 @@ sampled at ``sample_rate_hz``. The right-hand side is the composed loop of
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -54,6 +55,10 @@ def _kernels(a: LoopArgs) -> tuple[Any, Any]:
             lambda t, y, row: L.signals_at(t, y, a.PL[0], a.PF[0], a.c_m, a.c, row))
 
 
+def _at_phase(rhs: Any, phase: int, t: float, y: Array) -> Array:
+    return rhs(t, y, phase)
+
+
 def _with_progress(fun: Callable[[float, Array], Array], tick: Ticker
                    ) -> Callable[[float, Array], Array]:
     if tick.progress is None:
@@ -83,7 +88,7 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker
         lo = filled
         hi = int(np.searchsorted(grid, b, side="right"))
         t_eval = np.union1d(grid[lo:hi], [b])
-        fun = _with_progress(lambda t, y, phase=phase: rhs(t, y, phase), tick)
+        fun = _with_progress(functools.partial(_at_phase, rhs, phase), tick)
         sol = solve_ivp(fun, (a, b), y, method=st.method, t_eval=t_eval, rtol=st.rtol,
                         atol=st.atol, events=events)
         # sol.t holds the grid points reached (up to an event) and possibly b off-grid

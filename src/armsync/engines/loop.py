@@ -44,14 +44,17 @@ class Loop(NamedTuple):
 
 
 def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
-              singularity: Callable[..., Any]) -> Loop:
+              singularity: Callable[..., Any],
+              controller_step: Callable[..., Any] | None = None) -> Loop:
     """The closed loop for arms whose terms come from these functions.
 
     ``kinematics(c, q) -> (x, J)``, ``dynamics(c, q, dq) -> (x, J, dJ, M, C, F, g)``,
     ``singularity(c, q) -> float``; ``c`` is an arm's parameter (a coefficient array
     when compiled, a model object in the numpy path). ``A = (c_m, c, c_pm, c_p)``
     holds the leader's and follower's model as the laws know them and as the plants
-    have them (equal in every built-in scenario).
+    have them (equal in every built-in scenario). ``controller_step`` replaces the
+    composed controller sample by another implementation of the same form (the fused
+    6-DOF step of :mod:`armsync.fast.pose`; Python loops only).
     """
 
     @register_jitable
@@ -67,7 +70,8 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
         tau_x = leader_law(x, dx, M_x, C_x, F_x, g_x, x_d, dx_d, ddx_d, PL["K_p"], PL["K_d"])
         return joint_torque(J, tau_x), x_d, dx_d, x, dx
 
-    follower_side, controller_step = make_follower_side(kinematics, dynamics)
+    follower_side, composed_step = make_follower_side(kinematics, dynamics)
+    controller_step = composed_step if controller_step is None else controller_step
 
     @register_jitable
     def plant_accel(c: Any, q: Array, dq: Array, tau: Array) -> Array:
@@ -148,3 +152,12 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
 
 #: The loop of the numpy path: any ArmModel objects as the arms' parameters.
 NUMPY_LOOP = make_loop(arm_kinematics, arm_dynamics, arm_singularity)
+
+
+def python_loop(backend: str) -> Loop:
+    """The Python-driven loop of a backend: :data:`NUMPY_LOOP`, or it with the fused step."""
+    if backend != "fused":
+        return NUMPY_LOOP
+    from armsync.fast import pose
+
+    return make_loop(arm_kinematics, arm_dynamics, arm_singularity, pose.controller_step)

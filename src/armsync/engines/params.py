@@ -13,12 +13,12 @@ from armsync.control.params import follower_params, leader_params
 class LoopArgs(NamedTuple):
     """Records ``PL``, ``PF`` and the arms as the laws know them and as the plants have them.
 
-    ``compiled`` tells whether the loop of :mod:`armsync.fast.planar2` runs (then the
-    arms are coefficient vectors) or :data:`armsync.engines.loop.NUMPY_LOOP` (model
-    objects).
+    ``backend`` (from :func:`~armsync.controller.resolve_backend`): ``"numba"`` runs the
+    loop of :mod:`armsync.fast.planar2` (the arms are coefficient vectors), the others
+    :func:`armsync.engines.loop.python_loop` (model objects).
     """
 
-    compiled: bool
+    backend: str
     PL: np.ndarray
     PF: np.ndarray
     c_m: Any
@@ -26,15 +26,20 @@ class LoopArgs(NamedTuple):
     c_pm: Any
     c_p: Any
 
+    @property
+    def compiled(self) -> bool:
+        """Whether the compiled two-link loop runs."""
+        return self.backend == "numba"
+
 
 def loop_args(sc: Scenario) -> LoopArgs:
     """The loop arguments of ``sc`` for the backend :func:`resolve_backend` chooses."""
     from armsync.controller import resolve_backend
 
-    compiled = resolve_backend(sc, sc.simulation.backend) == "numba"
+    backend = resolve_backend(sc, sc.simulation.backend)
     lead, fol = sc.leader, sc.follower
-    arms = ((lead.coeffs, fol.coeffs) if compiled  # type: ignore[attr-defined]
+    arms = ((lead.coeffs, fol.coeffs) if backend == "numba"  # type: ignore[attr-defined]
             else (lead, fol))
     # the plants are the arms of the scenario: the laws know them exactly
-    return LoopArgs(compiled, leader_params(sc), follower_params(sc), arms[0], arms[1],
+    return LoopArgs(backend, leader_params(sc), follower_params(sc), arms[0], arms[1],
                     arms[0], arms[1])

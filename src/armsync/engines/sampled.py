@@ -16,10 +16,15 @@ import numpy as np
 
 from armsync.config import Scenario
 from armsync.control.params import initial_virtual_state
-from armsync.engines.loop import NUMPY_LOOP
+from armsync.engines.loop import python_loop
 from armsync.engines.params import loop_args
-from armsync.engines.state import failure_of, initial_state, rows_to_signals, sample_times, \
-    split_state
+from armsync.engines.state import (
+    failure_of,
+    initial_state,
+    rows_to_signals,
+    sample_times,
+    split_state,
+)
 from armsync.models.base import Array
 from armsync.progress import Ticker
 from armsync.result import SIGNALS, Failure
@@ -45,7 +50,7 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker
                                                  st.singular_threshold, st.divergence_bound,
                                                  rows)
     else:
-        filled, code, arm = NUMPY_LOOP.sampled_loop(
+        filled, code, arm = python_loop(a.backend).sampled_loop(
             a.PL[0], a.PF[0], S[0], a.c_m, a.c, a.c_pm, a.c_p, q_m.copy(), dq_m.copy(),
             q.copy(), dq.copy(), grid, st.plant_substeps, st.singular_threshold,
             st.divergence_bound, rows)

@@ -10,10 +10,14 @@ a law: it composes and compiles the functions the numpy path calls.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numba
+import numpy as np
 
 from armsync.control.sync import advance_virtual, store_virtual, sync_law
 from armsync.linalg import mv, put
+from armsync.models.base import Array
 from armsync.models.pose import pose_jacobian, pose_of, pose_terms
 from armsync.opspace import opspace_from_joint
 
@@ -21,21 +25,21 @@ jit = numba.njit(cache=True, nogil=True)
 
 
 @jit
-def virtual_position(S, t, out):  # noqa: ANN001, ANN201
+def virtual_position(s, t, out):  # noqa: ANN001, ANN201
     """``q_v`` at ``t`` (forward Euler of (10) from the last sample) into ``out``."""
-    put(out, advance_virtual(S[0], t)[0])
+    put(out, advance_virtual(s, t)[0])
 
 
 @jit
-def controller_step(PF, S, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, C, F, g,  # noqa: ANN001, ANN201, E501
-                    dq, dx_m, D):
+def terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, C, F, g, dq, dx_m,  # noqa: ANN001, ANN201, E501
+               D):
     """One controller sample from Pinocchio's frame and joint-space terms.
 
+    ``P``, ``s`` are the follower and state records (elements, written through);
     ``H_v``, ``J6_v`` are the leader's at ``q_v(t)`` (:func:`virtual_position`); ``M``
-    includes the armature. Writes the new state into ``S`` and the diagnostics rows
+    includes the armature. Writes the new state into ``s`` and the diagnostics rows
     (:data:`armsync.control.sync.DIAGNOSTICS`) into ``D``.
     """
-    P, s = PF[0], S[0]
     q_v, z = advance_virtual(s, t)
     x_m = pose_of(H_m, R_ref_m)
     x_v = pose_of(H_v, R_ref_m)
@@ -56,3 +60,19 @@ def controller_step(PF, S, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, C, 
     put(D[7], dx)
     put(D[8], e)
     put(D[9], sv)
+
+
+def controller_step(P: Any, s: Any, t: float, lead: Any, fol: Any, q_m: Array, q: Array,
+                    dq: Array, dx_m: Array, D: Array) -> None:
+    """The controller sample of :func:`armsync.control.sync.make_follower_side`'s form.
+
+    Pinocchio's terms in the fewest calls, then :func:`terms_step`, one compiled call.
+    """
+    q_v = np.empty(len(q))
+    virtual_position(s, t, q_v)
+    H_v, J6_v = lead.raw_placement_jacobian(q_v)
+    H, J6, dJ6, M, C, g = fol.raw_terms(q, dq)
+    M = M + np.diag(fol.armature_vector)
+    terms_step(P, s, t, lead.reference_rotation, fol.reference_rotation,
+               lead.raw_placement(q_m), H_v, J6_v, H, J6, dJ6, M, C,
+               fol.friction_matrix(q), g, dq, dx_m, D)
