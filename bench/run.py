@@ -65,7 +65,7 @@ def _variant(k: float) -> float:
     sc = armsync.load_scenario("paper")
     sc = dataclasses.replace(sc, virtual=dataclasses.replace(sc.virtual, L1=k, L2=k),
                              simulation=dataclasses.replace(sc.simulation, mode="sampled"))
-    return armsync.simulate(sc).metrics()["errors"]["estimate"]["position"]["rms"]
+    return armsync.compute_metrics(armsync.simulate(sc))["errors"]["estimate"]["position"]["rms"]
 
 
 def main() -> None:
@@ -122,7 +122,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "paper"
         res_full = armsync.simulate(armsync.load_scenario("paper"))
-        res_full.save(out)
+        armsync.save_result(res_full, out)
         t_rep = wall(lambda: build_report(out), repeats=2)
         size = (out / "report.html").stat().st_size / 1e6
         rows.append((f"armsync report of the paper run ({size:.1f} MB page)", f"{t_rep:.2f} s"))

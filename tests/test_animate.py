@@ -14,7 +14,7 @@ import armsync.animate as anim
 from armsync.animate import animate, frame_count, frame_times
 from armsync.models import Planar2
 from armsync.models.pinocchio_arm import PinocchioArm
-from armsync.outputs import read_timeseries
+from armsync.outputs import read_timeseries, save_result
 from armsync.result import Result
 from armsync.scenario import load_scenario
 from armsync.simulator import simulate
@@ -47,7 +47,7 @@ def paper_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Result]:
     directory = tmp_path_factory.mktemp("paper")
     result = shortened("paper", PAPER_T_END)
     assert result.status == "ok"
-    result.save(directory)
+    save_result(result, directory)
     return directory, result
 
 
@@ -56,7 +56,7 @@ def ur_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Result]:
     directory = tmp_path_factory.mktemp("ur5-to-ur10")
     result = shortened("ur5-to-ur10", UR_T_END, mode="sampled")
     assert result.status == "ok"
-    result.save(directory)
+    save_result(result, directory)
     return directory, result
 
 

@@ -9,6 +9,7 @@ import pytest
 
 import armsync
 from armsync.analysis.bounds import predict_virtual_error, virtual_error_bound
+from armsync.analysis.metrics import compute_metrics
 from armsync.config import Scenario
 from armsync.opspace import opspace_terms
 from armsync.result import Result
@@ -83,7 +84,7 @@ def test_follower_closed_loop_satisfies_27_28(paper: Scenario, paper_continuous:
 
 
 def test_paper_run_values(paper_continuous: Result) -> None:
-    m = paper_continuous.metrics()
+    m = compute_metrics(paper_continuous)
     assert m["status"] == "ok" and m["failure"] is None and m["t_end_s"] == 30.0
     assert paper_continuous.t.size == 30001
     sync, est = m["errors"]["sync"]["position"], m["errors"]["estimate"]["position"]
@@ -97,7 +98,7 @@ def test_metrics_agree_with_the_independent_oracle(paper_continuous: Result) -> 
     loop = oracle.scenario("paper")
     tt, Y, info = oracle.simulate(loop)
     ref = oracle.metrics("paper", oracle.postprocess(loop, tt, Y), info, 0.0)
-    mine = paper_continuous.metrics()
+    mine = compute_metrics(paper_continuous)
     for name, kinds in ref["errors"].items():
         for kind, stats in kinds.items():
             for stat, value in stats.items():
@@ -154,7 +155,7 @@ def test_approximate_model_reaches_a_singularity(approx_model: Result) -> None:
     assert 10.0 < r.failure.t_s < 20.0
     assert r.t[-1] <= r.failure.t_s < r.t[-1] + 1e-3  # data kept up to the stop
     assert abs(np.sin(r["q"][-1, 1])) < 2e-3
-    m = r.metrics()
+    m = compute_metrics(r)
     assert m["status"] == "singular" and m["t_end_s"] == r.failure.t_s
     assert m["errors"]["sync"]["position"]["at_25"] is None
     loop = oracle.scenario("paper-approx-model")

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import armsync
+from armsync.analysis.metrics import compute_metrics
 from armsync.config import Scenario
 from armsync.controller import NonFiniteCommand, SyncController
 from armsync.hardware import SafetySettings, SensorSettings
@@ -27,11 +28,11 @@ from tests.conftest import with_sim
 def nominal() -> tuple[Scenario, float]:
     sc = with_sim(armsync.load_scenario("paper"), mode="sampled")
     r = armsync.simulate(sc)
-    return sc, float(r.metrics()["errors"]["sync"]["position"]["rms"])
+    return sc, float(compute_metrics(r)["errors"]["sync"]["position"]["rms"])
 
 
 def rms(r: Result) -> float:
-    return float(r.metrics()["errors"]["sync"]["position"]["rms"])
+    return float(compute_metrics(r)["errors"]["sync"]["position"]["rms"])
 
 
 def test_one_nan_leader_sample_keeps_rms_within_1p1_nominal(nominal: tuple[Scenario, float]

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import armsync
+from armsync.analysis.metrics import compute_metrics
 from armsync.cli import main
 from armsync.config import FOLLOWER_LAWS
 from armsync.opspace import opspace_terms
@@ -25,7 +26,7 @@ def torque_drive_runs() -> dict[str, Result]:
 
 def test_feed_forward_shrinks_the_torque_drive_lag(torque_drive_runs: dict[str, Result]
                                                    ) -> None:
-    rms = {law: r.metrics()["errors"]["sync"]["position"]["rms"]
+    rms = {law: compute_metrics(r)["errors"]["sync"]["position"]["rms"]
            for law, r in torque_drive_runs.items()}
     # measured: paper 0.156 m, virtual-ff 0.047 m, oracle-ff 0.012 m
     assert rms["oracle-ff"] < rms["virtual-ff"] < 0.5 * rms["paper"]

@@ -15,6 +15,7 @@ import armsync
 from armsync.analysis.metrics import compute_metrics, settling_time
 from armsync.cli import main
 from armsync.config import Scenario
+from armsync.outputs import save_result
 from armsync.result import SIGNALS, Failure, Result
 from tests.conftest import with_sim
 
@@ -167,9 +168,9 @@ def test_atomic_write_leaves_no_partial_file(tmp_path: Path) -> None:
 def test_short_sampled_run_metrics_match_saved_file(tmp_path: Path,
                                                     paper: armsync.Scenario) -> None:
     r = armsync.simulate(with_sim(paper, t_end=1.0, mode="sampled"))
-    r.save(tmp_path)
+    save_result(r, tmp_path)
     saved = json.loads((tmp_path / "metrics.json").read_text())
-    assert saved == json.loads(json.dumps(r.metrics()))
+    assert saved == json.loads(json.dumps(compute_metrics(r)))
 
 
 def test_progress_bar_and_summary_and_quiet(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,

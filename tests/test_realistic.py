@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import armsync
+from armsync.analysis.metrics import compute_metrics
 from armsync.config import Scenario
 from armsync.engines import realistic
 from armsync.hardware import ActuatorSettings, PlantSettings, SensorSettings
@@ -116,7 +117,7 @@ def test_delay_is_measurable_by_cross_correlation(paper: Scenario) -> None:
 
 def test_drop_fraction_is_as_configured(paper: Scenario) -> None:
     r = run_sensors(paper, drop_probability=0.1, t_end=3.0, seed=3)
-    frac = r.metrics()["hardware"]["dropped_fraction"]["follower"]
+    frac = compute_metrics(r)["hardware"]["dropped_fraction"]["follower"]
     sigma = np.sqrt(0.1 * 0.9 / 3001)
     assert abs(frac - 0.1) < 4 * sigma
     held = np.all(np.diff(r["q_meas"], axis=0) == 0, axis=1)
@@ -151,7 +152,7 @@ def test_actuator_limits_are_never_exceeded(paper: Scenario) -> None:
     for key in ("tau", "tau_m"):
         assert np.all(np.abs(r[key]) <= np.array([1500.0, 3000.0]) + 1e-9)
         assert np.all(np.abs(np.diff(r[key], axis=0)) <= 2e5 * 1e-3 + 1e-9)
-    sat = r.metrics()["hardware"]["saturated_fraction"]
+    sat = compute_metrics(r)["hardware"]["saturated_fraction"]
     assert sat["leader"] > 0 and sat["follower"] > 0
     assert np.any(np.abs(r["tau_cmd"]) > np.abs(r["tau"]) + 1.0)
 
@@ -170,10 +171,10 @@ def test_mujoco_instability_stops_with_a_clear_failure(paper: Scenario) -> None:
 def test_realistic_scenarios_run_and_report_hardware() -> None:
     for name in ("paper-mujoco", "paper-realistic"):
         r = armsync.simulate(with_sim(armsync.load_scenario(name), t_end=1.0))
-        m = r.metrics()
+        m = compute_metrics(r)
         assert r.status == "ok" and "hardware" in m
-    assert "hardware" not in armsync.simulate(with_sim(armsync.load_scenario("paper"),
-                                                       t_end=0.1)).metrics()
+    assert "hardware" not in compute_metrics(armsync.simulate(with_sim(
+        armsync.load_scenario("paper"), t_end=0.1)))
 
 
 def test_hardware_settings_are_validated(paper: Scenario) -> None:

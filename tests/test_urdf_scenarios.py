@@ -9,6 +9,7 @@ import pytest
 
 import armsync
 from armsync.analysis.bounds import predict_virtual_error
+from armsync.analysis.metrics import compute_metrics
 from armsync.cli import main
 from armsync.result import Result
 from tests.conftest import with_sim
@@ -26,7 +27,7 @@ def ur5_to_ur10() -> Result:
 def test_ur5_to_ur10_converges(ur5_to_ur10: Result) -> None:
     r = ur5_to_ur10
     assert r.status == "ok" and r.t[-1] == 15.0 and r["x"].shape[1] == 6
-    m = r.metrics()
+    m = compute_metrics(r)
     # stated bound: 5 s after the path ends, the follower is within 5 mm and 5 mrad of the
     # leader (measured 3.0 mm, 2.5 mrad), and within 0.1 mm / 0.1 mrad of the virtual one
     assert m["errors"]["sync"]["position"]["at_end"] < 5e-3
@@ -43,7 +44,7 @@ def test_z1_to_ur5_short_run_follows_the_prediction() -> None:
     r = armsync.simulate(sc)
     assert r.status == "ok"
     assert np.max(np.abs(r["e_v"] - predict_virtual_error(sc, r.t))) < PREDICTION_TOL
-    assert r.metrics()["errors"]["coordination"]["position"]["at_end"] < 0.02
+    assert compute_metrics(r)["errors"]["coordination"]["position"]["at_end"] < 0.02
 
 
 def test_urdf_run_writes_readable_outputs(tmp_path: Path) -> None:

@@ -6,13 +6,14 @@ References
    robot manipulators through a virtual velocity estimate", Proc. 46th IEEE CDC, 2007.
 """
 
-__version__ = "0.1.0"
-
+from armsync._version import __version__
+from armsync.analysis.metrics import compute_metrics  # noqa: E402
 from armsync.config import Scenario  # noqa: E402
 from armsync.models import ArmModel, Planar2  # noqa: E402
+from armsync.outputs import save_result  # noqa: E402
 from armsync.result import Result  # noqa: E402
 from armsync.scenario import load_scenario, scenario_names  # noqa: E402
 from armsync.simulator import simulate  # noqa: E402
 
-__all__ = ["ArmModel", "Planar2", "Result", "Scenario", "__version__", "load_scenario",
-           "scenario_names", "simulate"]
+__all__ = ["ArmModel", "Planar2", "Result", "Scenario", "__version__", "compute_metrics",
+           "load_scenario", "save_result", "scenario_names", "simulate"]

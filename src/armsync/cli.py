@@ -227,12 +227,15 @@ def _simulate(sc: Scenario, quiet: bool) -> Result:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from armsync.analysis.metrics import compute_metrics
+    from armsync.outputs import save_result
+
     sc = _with_overrides(load_scenario(args.scenario), args.mode, args.rate, args.follower,
                          args.t_end)
     result = _simulate(sc, args.quiet)
-    files = [p.name for p in result.save(args.out).values()] + ["command.json"]
+    files = [p.name for p in save_result(result, args.out).values()] + ["command.json"]
     if not args.quiet or result.status != "ok":
-        print(_summary(result.metrics(), args.out, sc.simulation.mode, files))
+        print(_summary(compute_metrics(result), args.out, sc.simulation.mode, files))
     return 0 if result.status == "ok" else EXIT_STOPPED
 
 
@@ -252,13 +255,14 @@ def _fmt(value: object, spec: str, width: int = 0) -> str:
 def _theory(args: argparse.Namespace) -> int:
     from armsync.analysis.stability import stability_report
     from armsync.atomic import write_text_atomic
+    from armsync.outputs import save_result
     from armsync.plots import lyapunov_figure, save_figure
 
     sc = _with_overrides(load_scenario(args.scenario), None, None, args.follower, args.t_end)
     result = _simulate(sc, args.quiet)
     report, series = stability_report(result, delta_v=args.delta_v, delta_e=args.delta_e,
                                       ell=args.ell, V_M=args.V_M)
-    result.save(args.out)
+    save_result(result, args.out)
     write_text_atomic(args.out / "stability.json", json.dumps(report, indent=2) + "\n")
     save_figure(lyapunov_figure(series, f"{sc.name}: Lyapunov functions"),
                 args.out / "lyapunov.png")
@@ -304,7 +308,7 @@ def _sweep_gains(args: argparse.Namespace) -> int:
     write_text_atomic(args.out / "gain_sweep.json",
                       json.dumps({"scenario": sc.name, "fitted_log_log_slopes": slopes,
                                   "rows": rows}, indent=2) + "\n")
-    save_figure(gain_sweep_figure(rows, f"{sc.name}: empirical bounds vs gain scale"),
+    save_figure(gain_sweep_figure(rows, f"{sc.name}: empirical bounds vs gain scale", slopes),
                 args.out / "gain_sweep.png")
     if not args.quiet:
         print(f"sups over [{BOUND_WINDOW[0]:g}, {BOUND_WINDOW[1]:g}] s (clipped to the run), "

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armsync.analysis.metrics import compute_metrics
 from armsync.atomic import write_text_atomic
 from armsync.errors import InputError
 from armsync.models.base import Array
@@ -83,10 +84,11 @@ def read_timeseries(path: Path) -> tuple[Array, dict[str, Array]]:
     return data[:, 0].copy(), signals
 
 
-def save_result(result: Result, directory: Path) -> dict[str, Path]:
+def save_result(result: Result, directory: str | Path) -> dict[str, Path]:
     """Write ``figure2.png``, ``timeseries.csv``, ``metrics.json``, ``scenario.toml``."""
+    directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    metrics = result.metrics()
+    metrics = compute_metrics(result)
     metrics_doc = dict(metrics)
     paths = {
         "timeseries": write_text_atomic(directory / "timeseries.csv", timeseries_csv(result)),

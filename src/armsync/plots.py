@@ -15,7 +15,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from armsync.analysis.gain_sweep import fitted_slopes  # noqa: E402
 from armsync.analysis.lyapunov import LyapunovSeries  # noqa: E402
 from armsync.atomic import write_atomic  # noqa: E402
 from armsync.models.base import coordinate_groups  # noqa: E402
@@ -109,13 +108,18 @@ def lyapunov_figure(series: LyapunovSeries, title: str) -> Figure:
     return fig
 
 
-def gain_sweep_figure(rows: Sequence[dict[str, Any]], title: str) -> Figure:
-    """Empirical bounds against k on log-log axes, with fitted slopes; failures marked x."""
+def gain_sweep_figure(rows: Sequence[dict[str, Any]], title: str,
+                      slopes_by_column: dict[str, dict[str, float | None]]) -> Figure:
+    """Empirical bounds against k on log-log axes, with fitted slopes; failures marked x.
+
+    ``slopes_by_column[column][rule]`` is the fitted log-log slope
+    (:func:`armsync.analysis.gain_sweep.fitted_slopes`).
+    """
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), squeeze=False)
     panels = (("bound_estimate_m", "sup ||x_v - x_m|| [m]"), ("bound_sync_m",
                                                                "sup ||x - x_m|| [m]"))
     for ax, (col, label) in zip(axes[0], panels, strict=True):
-        slopes = fitted_slopes(rows, col)
+        slopes = slopes_by_column.get(col, {})
         for rule, marker in (("fixed", "o"), ("design", "s")):
             pts = [r for r in rows if r["kp_kd_rule"] == rule and r[col]]
             if not pts:

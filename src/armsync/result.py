@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -60,18 +59,6 @@ class Result:
     def t_end_s(self) -> float:
         """Time of the last sample [s]."""
         return float(self.t[-1]) if len(self.t) else 0.0
-
-    def metrics(self) -> dict[str, Any]:
-        """The metrics dictionary of ``metrics.json`` (see :mod:`armsync.analysis.metrics`)."""
-        from armsync.analysis.metrics import compute_metrics  # facade, flows forward
-
-        return compute_metrics(self)
-
-    def save(self, directory: str | Path) -> dict[str, Path]:
-        """Write ``figure2.png``, ``timeseries.csv``, ``metrics.json`` and ``scenario.toml``."""
-        from armsync.outputs import save_result  # facade, flows forward
-
-        return save_result(self, Path(directory))
 
     def truncated(self, n_samples: int) -> Result:
         """The first ``n_samples`` samples of this result (used when a run stops early)."""

@@ -226,6 +226,8 @@ def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
 def run_point(base_raw: dict[str, Any], point: Point, keep_dir: str | None = None
               ) -> dict[str, Any]:
     """Run one point; never raises: a failure is recorded with its error text."""
+    from armsync.analysis.metrics import compute_metrics
+    from armsync.outputs import save_result
     from armsync.simulator import simulate
 
     start = time.perf_counter()
@@ -234,7 +236,7 @@ def run_point(base_raw: dict[str, Any], point: Point, keep_dir: str | None = Non
         row[f"override.{key}"] = json.dumps(value)
     try:
         result = simulate(from_dict(point_raw(base_raw, point)))
-        metrics = result.metrics()
+        metrics = compute_metrics(result)
         metrics.pop("wall_time_s", None)
         metrics.pop("scenario", None)
         flat: dict[str, Any] = {}
@@ -242,7 +244,7 @@ def run_point(base_raw: dict[str, Any], point: Point, keep_dir: str | None = Non
         row.update(flat)
         row["error"] = None
         if keep_dir is not None:
-            result.save(Path(keep_dir) / point.key)
+            save_result(result, Path(keep_dir) / point.key)
     except Exception as exc:  # recorded, the sweep goes on
         row["status"] = "failed"
         row["error"] = f"{type(exc).__name__}: {exc}"

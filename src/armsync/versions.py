@@ -14,7 +14,7 @@ RECORDED_PACKAGES = ("numpy", "scipy", "matplotlib", "numba", "pin", "example-ro
 def _installed_versions(extra: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
     from importlib.metadata import PackageNotFoundError, version
 
-    from armsync import __version__
+    from armsync._version import __version__
 
     out = [("armsync", __version__), ("python", platform.python_version())]
     for name in (*RECORDED_PACKAGES, *extra):

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from armsync.analysis.metrics import WINDOW_S
+from armsync.analysis.metrics import WINDOW_S, compute_metrics
 from armsync.config import SOURCES, Scenario
 from armsync.errors import InputError
 from armsync.hardware import SensorSettings
@@ -46,7 +46,7 @@ def row_of(result: Result, source: str, condition: str, seed: int) -> dict[str, 
     """One comparison row (window of the metrics; status of the run)."""
     t = result.t
     w = (t >= WINDOW_S[0]) & (t <= WINDOW_S[1])
-    m = result.metrics()["errors"]
+    m = compute_metrics(result)["errors"]
     tau = result["tau"]
     dur = float(t[-1] - t[0]) if t.size > 1 else 1.0
     return {
