@@ -25,64 +25,26 @@ References
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
+from armsync.backend import Backend, resolve_backend
 from armsync.config import Scenario
 from armsync.control.params import follower_params, initial_virtual_state
-from armsync.control.sync import DIAGNOSTICS, make_follower_side
+from armsync.control.safety import new_watchdog
+from armsync.control.sync import DIAGNOSTICS, NON_FINITE, make_follower_side
 from armsync.errors import InputError
 from armsync.models.base import Array, arm_dynamics, arm_kinematics
-from armsync.numeric import all_finite
 
-Backend = Literal["auto", "numba", "fused", "numpy"]
+#: The controller sample and command of the numpy path, for any pair of ArmModel objects.
+_, numpy_controller_step, numpy_command = make_follower_side(arm_kinematics, arm_dynamics)
 
-#: The controller sample of the numpy path, for any pair of ArmModel objects.
-_, numpy_controller_step = make_follower_side(arm_kinematics, arm_dynamics)
-
-__all__ = ["DIAGNOSTICS", "NonFiniteCommand", "SyncController", "resolve_backend"]
+__all__ = ["DIAGNOSTICS", "Backend", "NonFiniteCommand", "SyncController", "resolve_backend"]
 
 
 class NonFiniteCommand(RuntimeError):
     """The laws produced a non-finite torque; it is never sent (the message has the state)."""
-
-
-def numba_available() -> bool:
-    """Whether numba imports (the compiled backend is optional)."""
-    try:
-        import numba  # noqa: F401
-    except ImportError:  # pragma: no cover - numba is a dependency
-        return False
-    return True
-
-
-def _pose_pair(sc: Scenario) -> bool:
-    arms = (sc.leader, sc.follower)
-    return all(type(a).__name__ == "PinocchioArm" and getattr(a, "coordinates", "") == "pose-zyx"
-               for a in arms)
-
-
-def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused", "numpy"]:
-    """The implementation a scenario gets (the only place a backend is chosen).
-
-    ``"auto"``: ``"numba"`` (everything compiled) for two-link scenarios, ``"fused"``
-    (fewest Pinocchio calls + one compiled call for the laws) for 6-DOF ``pose-zyx``
-    URDF pairs, ``"numpy"`` otherwise or without numba. Every backend runs the same
-    functions of :mod:`armsync.control`, compiled or not.
-    """
-    from armsync.models.planar2 import Planar2
-
-    two_link = isinstance(sc.leader, Planar2) and isinstance(sc.follower, Planar2)
-    if backend == "numba" and not two_link:
-        raise InputError("simulation.backend: 'numba' covers two-link (Planar2) arms only")
-    if backend == "fused" and not _pose_pair(sc):
-        raise InputError("simulation.backend: 'fused' covers 6-DOF pose-zyx URDF arms only")
-    if backend == "numpy" or not numba_available():
-        return "numpy"
-    if two_link:
-        return "numba"
-    return "fused" if _pose_pair(sc) else "numpy"
 
 
 class SyncController:
@@ -94,6 +56,12 @@ class SyncController:
         Supplies the leader's kinematics, the follower's model and all gains.
     backend : {"auto", "numba", "fused", "numpy"}
         Implementation of the step (the same functions, compiled or not).
+
+    Its state is three records: :attr:`params` (gains, read only), :attr:`state` (the
+    virtual manipulator's ``q_v``, ``z`` and their rates) and :attr:`watch` (the safety
+    layer's held sample and counters). One :meth:`command` is one call of
+    ``command`` of :func:`armsync.control.sync.make_follower_side`, compiled for
+    two-link arms.
     """
 
     def __init__(self, scenario: Scenario, backend: Backend = "auto") -> None:
@@ -106,61 +74,26 @@ class SyncController:
         self._tau = self._D[0]  # a view: written in place by every step
         self._zero = np.zeros(n)
         lead, fol = scenario.leader, scenario.follower
+        self._c_m: Any = lead
+        self._c: Any = fol
         if self.backend == "numba":
             from armsync.fast import planar2
 
-            self._compiled: Any = planar2.controller_step
             self._c_m, self._c = lead.coeffs, fol.coeffs  # type: ignore[attr-defined]
-        elif self.backend == "fused":
-            from armsync.fast import pose
-
-            self._compiled = pose.controller_step
-        self.reset()
-
-    # -- safety ------------------------------------------------------------------------
-    def _reset_safety(self) -> None:
-        self.steps = 0
-        self.leader_samples_missed = 0
-        self.safe_mode_since: float | None = None
-        self.events: list[dict[str, object]] = []
-        self._last_qm: Array | None = None
-        self._last_valid_t: float | None = None
-
-    def command(self, t: float, q_m: Array | None, q: Array, dq: Array,
-                dx_m: Array | None = None) -> Array:
-        """:meth:`step` with the safety layer: missing leader samples, safe mode, checks.
-
-        A missing (``None``) or non-finite leader sample is counted and replaced by the
-        last valid one (the measurement is held). After ``safety.leader_timeout_s``
-        without a valid sample the follower enters safe mode, latched until
-        :meth:`reset`: ``tau = g(q) - stop_damping * dq`` (a damped stop against
-        gravity), recorded in :attr:`events`. A non-finite torque raises
-        :class:`NonFiniteCommand` and is never returned.
-        """
-        self.steps += 1
-        if q_m is not None and all_finite(q_m):
-            self._last_qm = np.array(q_m, dtype=float)
-            self._last_valid_t = t
+            self._step_fn: Any = planar2.controller_step
+            self._command_fn: Any = planar2.command
+            self._records: Any = lambda: (self.params, self.state, self.watch)
         else:
-            self.leader_samples_missed += 1
-        safety = self.scenario.safety
-        if self.safe_mode_since is None and (self._last_valid_t is None
-                                             or t - self._last_valid_t > safety.leader_timeout_s):
-            self.safe_mode_since = t
-            self.events.append({"t_s": t, "event": "safe-mode",
-                                "reason": f"no valid leader sample for more than "
-                                          f"{safety.leader_timeout_s:g} s"})
-        if self.safe_mode_since is not None or self._last_qm is None:
-            fol = self.scenario.follower
-            self._tau[:] = fol.gravity(q) - safety.stop_damping * np.asarray(dq)
-            return self._tau
-        tau = self._step(t, self._last_qm, q, dq, dx_m)
-        if not all_finite(tau):
-            raise NonFiniteCommand(f"step {self.steps} at t = {t:.6g} s: non-finite torque "
-                                   f"{tau.tolist()} for q = {np.asarray(q).tolist()}, "
-                                   f"dq = {np.asarray(dq).tolist()}, "
-                                   f"q_m = {self._last_qm.tolist()}")
-        return tau
+            step, command = numpy_controller_step, numpy_command
+            if self.backend == "fused":
+                from armsync.fast import pose
+
+                _, step, command = make_follower_side(arm_kinematics, arm_dynamics,
+                                                      pose.controller_step)
+                step = pose.controller_step
+            self._step_fn, self._command_fn = step, command
+            self._records = lambda: (self.params[0], self.state[0], self.watch[0])
+        self.reset()
 
     # -- state -----------------------------------------------------------------------
     def reset(self, q_v: Array | None = None, z: Array | None = None) -> None:
@@ -168,12 +101,13 @@ class SyncController:
 
         Also leaves safe mode and clears the counters and events.
         """
-        self._reset_safety()
         sc = self.scenario
         qv = (sc.leader.inverse_kinematics(np.asarray(sc.initial.x_v)) if q_v is None
               else np.asarray(q_v, dtype=float))
         zz = np.asarray(sc.initial.z if z is None else z, dtype=float)
         self.state = initial_virtual_state(self.n, qv, zz)  # the record the step advances
+        self.watch = new_watchdog(self.n)
+        self.events: list[dict[str, object]] = []
 
     @property
     def q_v(self) -> Array:
@@ -190,7 +124,53 @@ class SyncController:
         """Diagnostics of the last step by :data:`DIAGNOSTICS` name (views)."""
         return {name: self._D[i] for i, name in enumerate(DIAGNOSTICS)}
 
+    @property
+    def steps(self) -> int:
+        """Calls of :meth:`command` since the last reset."""
+        return int(self.watch[0]["steps"])
+
+    @property
+    def leader_samples_missed(self) -> int:
+        """Missing or non-finite leader samples since the last reset."""
+        return int(self.watch[0]["missed"])
+
+    @property
+    def safe_mode_since(self) -> float | None:
+        """When safe mode was entered (latched until :meth:`reset`), or ``None``."""
+        t = float(self.watch[0]["safe_since"])
+        return None if t != t else t
+
     # -- the step -------------------------------------------------------------------
+    def command(self, t: float, q_m: Array | None, q: Array, dq: Array,
+                dx_m: Array | None = None) -> Array:
+        """:meth:`step` with the safety layer: missing leader samples, safe mode, checks.
+
+        A missing (``None``) or non-finite leader sample is counted and replaced by the
+        last valid one (the measurement is held). After ``safety.leader_timeout_s``
+        without a valid sample the follower enters safe mode, latched until
+        :meth:`reset`: ``tau = g(q) - stop_damping * dq`` (a damped stop against
+        gravity), recorded in :attr:`events`. A non-finite torque raises
+        :class:`NonFiniteCommand` and is never returned.
+        """
+        safety = self.scenario.safety
+        present = q_m is not None
+        qm = self._zero if q_m is None else np.asarray(q_m, dtype=float)
+        P, S, W = self._records()
+        code, entered = self._command_fn(
+            P, S, W, t, self._c_m, self._c, qm, present, np.asarray(q, dtype=float),
+            np.asarray(dq, dtype=float), self._zero if dx_m is None else dx_m,
+            safety.leader_timeout_s, safety.stop_damping, self._D)
+        if entered:
+            self.events.append({"t_s": t, "event": "safe-mode",
+                                "reason": f"no valid leader sample for more than "
+                                          f"{safety.leader_timeout_s:g} s"})
+        if code == NON_FINITE:
+            raise NonFiniteCommand(f"step {self.steps} at t = {t:.6g} s: non-finite torque "
+                                   f"{self._tau.tolist()} for q = {np.asarray(q).tolist()}, "
+                                   f"dq = {np.asarray(dq).tolist()}, "
+                                   f"q_m = {self.watch[0]['last_qm'].tolist()}")
+        return self._tau
+
     def step(self, t: float, q_m: Array, q: Array, dq: Array) -> Array:
         """Joint torques for the follower at time ``t`` from the measured positions.
 
@@ -209,20 +189,8 @@ class SyncController:
         ``dx_m`` (the true leader velocity) is read only by the ``oracle-ff`` law, which
         exists for simulation diagnosis. Returns the torque view :attr:`last` ``["tau"]``.
         """
-        return self._step(t, q_m, q, dq, dx_m)
-
-    def _step(self, t: float, q_m: Array, q: Array, dq: Array, dx_m: Array | None) -> Array:
-        v = self._zero if dx_m is None else dx_m
-        if self.backend == "numba":
-            self._compiled(self.params, self.state, t, self._c_m, self._c, q_m, q, dq, v,
-                           self._D)
-        elif self.backend == "fused":
-            sc = self.scenario
-            self._compiled(self.params[0], self.state[0], t, sc.leader, sc.follower,
-                           q_m, q, dq, v, self._D)
-        else:
-            sc = self.scenario
-            numpy_controller_step(self.params[0], self.state[0], t, sc.leader, sc.follower,
-                                  np.asarray(q_m, dtype=float), np.asarray(q, dtype=float),
-                                  np.asarray(dq, dtype=float), v, self._D)
+        P, S, _ = self._records()
+        self._step_fn(P, S, t, self._c_m, self._c, np.asarray(q_m, dtype=float),
+                      np.asarray(q, dtype=float), np.asarray(dq, dtype=float),
+                      self._zero if dx_m is None else dx_m, self._D)
         return self._tau

@@ -384,3 +384,17 @@ def _put(dst, v):  # noqa: ANN001, ANN202
         for i in range(len(v)):
             dst[i] = v[i]
     return impl
+
+
+def singular_values(A: Array) -> Array:
+    """Singular values of ``A``, largest first."""
+    return np.linalg.svd(A, compute_uv=False)
+
+
+@overload(singular_values)
+def _singular_values(A):  # noqa: ANN001, ANN202
+    s = _shape(A)
+    if s is None:
+        return lambda A: np.linalg.svd(np.ascontiguousarray(A))[1]
+    return _compile("def impl(A):\n" + _to_array_src("A", A, s)
+                    + "    return np.linalg.svd(A_)[1]\n")

@@ -29,9 +29,10 @@ seconds) into a reference ``(x_ref, v_ref, a_ref)`` for the follower law
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
+from numba.extending import register_jitable
 
 from armsync.config import SOURCES
 from armsync.errors import InputError
@@ -42,53 +43,94 @@ SourceName = Literal["virtual-manipulator", "oracle", "finite-difference", "dirt
 #: Saturation of the observer's velocity [m/s] and acceleration [m/s^2] estimates.
 V_SAT = 2.0
 A_SAT = 20.0
+#: Codes of the sources inside compiled code (``SOURCES`` names them; 0 is the scheme's).
+SOURCE_CODES = {name: i for i, name in enumerate(SOURCES)}
+ORACLE, FINITE_DIFFERENCE, DIRTY_DERIVATIVE, HIGH_GAIN_OBSERVER = (
+    SOURCE_CODES["oracle"], SOURCE_CODES["finite-difference"], SOURCE_CODES["dirty-derivative"],
+    SOURCE_CODES["high-gain-observer"])
+
+
+def estimator_dtype(n: int) -> np.dtype:
+    """Fields of an estimator's state (every source uses some of them)."""
+    return np.dtype([("kind", "i8"), ("omega", "f8"), ("t_prev", "f8"), ("x_prev", "f8", (n,)),
+                     ("v", "f8", (n,)), ("a", "f8", (n,)), ("x_hat", "f8", (n,)),
+                     ("v_true_prev", "f8", (n,)), ("has_v_true", "b1")])
+
+
+def new_estimator(name: str, omega: float, x0: Array) -> np.ndarray:
+    """A fresh estimator record for the source ``name`` at the leader position ``x0``."""
+    if name not in SOURCES or name == "virtual-manipulator":
+        raise InputError(f"follower_control.velocity_source: {name!r} is not an estimator")
+    E = np.zeros(1, estimator_dtype(x0.size))
+    E["kind"], E["omega"], E["t_prev"] = SOURCE_CODES[name], float(omega), math.nan
+    E["x_prev"], E["x_hat"] = x0, x0
+    return E
+
+
+@register_jitable
+def estimator_update(E: Any, t: float, x_m: Array, v_true: Array
+                     ) -> tuple[Array, Array, Array]:
+    """``(x_ref, v_ref, a_ref)`` after the sample ``x_m`` at ``t``; ``E`` updated (pure law).
+
+    ``v_true`` (the true leader velocity) is read by the oracle only.
+    """
+    n = len(x_m)
+    h = 0.0 if np.isnan(E["t_prev"]) else t - E["t_prev"]
+    E["t_prev"] = t
+    w, kind = E["omega"], E["kind"]
+    x = np.empty(n)
+    for i in range(n):
+        x[i] = x_m[i]
+    if kind == ORACLE:
+        a = np.zeros(n)
+        v = np.empty(n)
+        for i in range(n):
+            if E["has_v_true"] and h > 0:
+                a[i] = (v_true[i] - E["v_true_prev"][i]) / h
+            v[i] = v_true[i]
+        E["v_true_prev"][:] = v
+        E["has_v_true"] = True
+        return x, v, a
+    if kind == HIGH_GAIN_OBSERVER:
+        if h > 0:
+            for i in range(n):
+                e = x[i] - E["x_hat"][i]
+                x_new = E["x_hat"][i] + h * (E["v"][i] + 3.0 * w * e)
+                v_new = E["v"][i] + h * (E["a"][i] + 3.0 * w * w * e)
+                a_new = E["a"][i] + h * (w**3 * e)
+                E["x_hat"][i] = x_new
+                E["v"][i] = min(max(v_new, -V_SAT), V_SAT)
+                E["a"][i] = min(max(a_new, -A_SAT), A_SAT)
+        return x, E["v"].copy(), E["a"].copy()
+    if h > 0:
+        for i in range(n):
+            quotient = (x[i] - E["x_prev"][i]) / h
+            if kind == FINITE_DIFFERENCE:
+                E["v"][i] = quotient
+            else:  # dirty derivative, exact discretization of omega / (s + omega)
+                E["v"][i] = E["v"][i] + (1.0 - math.exp(-w * h)) * (quotient - E["v"][i])
+    E["x_prev"][:] = x
+    return x, E["v"].copy(), np.zeros(n)
 
 
 class Estimator:
-    """A leader-velocity source fed with measured positions at sample times."""
+    """A leader-velocity source fed with measured positions at sample times.
+
+    A thin holder of the record of :func:`new_estimator` around
+    :func:`estimator_update`, for use from Python.
+    """
 
     def __init__(self, name: SourceName, omega: float, x0: Array) -> None:
-        if name not in SOURCES or name == "virtual-manipulator":
-            raise InputError(f"follower_control.velocity_source: {name!r} is not an estimator")
         self.name, self.omega = name, float(omega)
-        n = x0.size
-        self.x_prev = x0.copy()
-        self.t_prev: float | None = None
-        self.v = np.zeros(n)
-        self.a = np.zeros(n)
-        self.x_hat = x0.copy()
-        self.v_true_prev: Array | None = None
+        self.state = new_estimator(name, omega, np.asarray(x0, dtype=float))
 
     def update(self, t: float, x_m: Array, v_true: Array | None = None
                ) -> tuple[Array, Array, Array]:
         """``(x_ref, v_ref, a_ref)`` after the sample ``x_m`` at ``t``."""
-        h = 0.0 if self.t_prev is None else t - self.t_prev
-        self.t_prev = t
-        w = self.omega
-        if self.name == "oracle":
-            assert v_true is not None
-            a = np.zeros_like(x_m) if self.v_true_prev is None or h <= 0 else \
-                (v_true - self.v_true_prev) / h
-            self.v_true_prev = v_true.copy()
-            return x_m, v_true, a
-        if self.name == "high-gain-observer":
-            if h > 0:
-                e = x_m - self.x_hat
-                x_new = self.x_hat + h * (self.v + 3.0 * w * e)
-                v_new = self.v + h * (self.a + 3.0 * w * w * e)
-                a_new = self.a + h * (w**3 * e)
-                self.x_hat = x_new
-                self.v = np.clip(v_new, -V_SAT, V_SAT)
-                self.a = np.clip(a_new, -A_SAT, A_SAT)
-            return x_m, self.v.copy(), self.a.copy()
-        if h > 0:
-            quotient = (x_m - self.x_prev) / h
-            if self.name == "finite-difference":
-                self.v = quotient
-            else:  # dirty derivative, exact discretization of omega / (s + omega)
-                self.v = self.v + (1.0 - math.exp(-w * h)) * (quotient - self.v)
-        self.x_prev = x_m.copy()
-        return x_m, self.v.copy(), np.zeros_like(x_m)
+        if self.name == "oracle" and v_true is None:
+            raise InputError("the oracle source needs the true leader velocity")
+        v = np.zeros_like(x_m) if v_true is None else np.asarray(v_true, dtype=float)
+        return estimator_update(self.state[0], t, np.asarray(x_m, dtype=float), v)
 
 
 def bandwidth_of(L2: Array) -> float:

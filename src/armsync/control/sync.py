@@ -21,11 +21,14 @@ from typing import Any
 from numba.extending import register_jitable
 
 from armsync.control.follower import clamp_to_reach, follower_law, reference_acceleration
+from armsync.control.safety import all_finite, safe_stop_torque, watchdog
 from armsync.control.virtual import virtual_euler, virtual_law
 from armsync.linalg import fresh, mv, put
 from armsync.models.base import Array
 from armsync.opspace import joint_torque, opspace_from_joint
 
+#: Codes of ``command``: the laws ran, the safe stop ran, the laws' torque is not finite.
+LAW_RAN, SAFE_STOP, NON_FINITE = 0, 1, 2
 #: Rows of the diagnostics array a controller sample writes, in order.
 DIAGNOSTICS = ("tau", "x_m", "x_v", "dx_v", "e_v", "z", "x", "dx", "e", "s")
 
@@ -68,9 +71,10 @@ def store_virtual(S: Any, t: float, q_v: Array, z: Array, dq_v: Array, dz: Array
     S["started"] = True
 
 
-def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., Any]
-                       ) -> tuple[Callable[..., Any], Callable[..., Any]]:
-    """``(follower_side, controller_step)`` for arms described by these term functions.
+def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
+                       step_override: Callable[..., Any] | None = None
+                       ) -> tuple[Callable[..., Any], Callable[..., Any], Callable[..., Any]]:
+    """``(follower_side, controller_step, command)`` for arms described by these functions.
 
     ``kinematics(c_m, q) -> (x, J)`` is the leader's (for ``x_m`` and the virtual
     manipulator); ``dynamics(c, q, dq) -> (x, J, dJ, M, C, F, g)`` the follower's.
@@ -82,6 +86,15 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
     e, s)``. ``controller_step(P, S, t, c_m, c, q_m, q, dq, dx_m, D)`` is one sample:
     forward Euler of (10)-(11) to ``t``, then ``follower_side``; the new state goes into
     the record ``S`` and the rows :data:`DIAGNOSTICS` into ``D`` (shape ``(10, n)``).
+    ``step_override`` replaces that sample by another implementation of the same form
+    (the fused 6-DOF step; Python only).
+
+    ``command(P, S, W, t, c_m, c, q_m, present, q, dq, dx_m, timeout, damping, D)`` is
+    the sample behind the safety layer of :mod:`armsync.control.safety`: the watchdog
+    record ``W`` takes the leader sample (``present`` false: none arrived), the laws run
+    on the held sample, or the safe stop does. It returns ``(code, entered)``: code
+    :data:`LAW_RAN`, :data:`SAFE_STOP` or :data:`NON_FINITE` (the torque in ``D[0]`` is
+    not finite and must not be sent); ``entered``: safe mode began at this call.
     """
 
     @register_jitable
@@ -109,4 +122,17 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
         for i in range(7, 11):  # x, dx, e, s
             put(D[i - 1], out[i])
 
-    return follower_side, controller_step
+    step = controller_step if step_override is None else step_override
+
+    @register_jitable
+    def command(P: Any, S: Any, W: Any, t: float, c_m: Any, c: Any, q_m: Array,
+                present: bool, q: Array, dq: Array, dx_m: Array, timeout: float,
+                damping: float, D: Array) -> tuple[int, bool]:
+        run, entered = watchdog(W, t, q_m, present, timeout)
+        if not run:
+            put(D[0], safe_stop_torque(dynamics(c, q, dq)[6], dq, damping))
+            return SAFE_STOP, entered
+        step(P, S, t, c_m, c, W["last_qm"], q, dq, dx_m, D)
+        return (LAW_RAN if all_finite(D[0]) else NON_FINITE), entered
+
+    return follower_side, controller_step, command

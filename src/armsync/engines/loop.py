@@ -36,6 +36,7 @@ class Loop(NamedTuple):
     leader_command: Callable[..., Any]
     follower_side: Callable[..., Any]
     controller_step: Callable[..., Any]
+    command: Callable[..., Any]
     plant_accel: Callable[..., Any]
     plant_rk4: Callable[..., Any]
     rhs: Callable[..., Any]
@@ -70,7 +71,8 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
         tau_x = leader_law(x, dx, M_x, C_x, F_x, g_x, x_d, dx_d, ddx_d, PL["K_p"], PL["K_d"])
         return joint_torque(J, tau_x), x_d, dx_d, x, dx
 
-    follower_side, composed_step = make_follower_side(kinematics, dynamics)
+    follower_side, composed_step, command = make_follower_side(kinematics, dynamics,
+                                                                controller_step)
     controller_step = composed_step if controller_step is None else controller_step
 
     @register_jitable
@@ -146,8 +148,8 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
             q, dq = plant_rk4(c_p, q, dq, tau, h, substeps)
         return times.size, 0, 0
 
-    return Loop(leader_command, follower_side, controller_step, plant_accel, plant_rk4, rhs,
-                signals_at, sampled_loop)
+    return Loop(leader_command, follower_side, controller_step, command, plant_accel,
+                plant_rk4, rhs, signals_at, sampled_loop)
 
 
 #: The loop of the numpy path: any ArmModel objects as the arms' parameters.

@@ -34,7 +34,7 @@ class LoopArgs(NamedTuple):
 
 def loop_args(sc: Scenario) -> LoopArgs:
     """The loop arguments of ``sc`` for the backend :func:`resolve_backend` chooses."""
-    from armsync.controller import resolve_backend
+    from armsync.backend import resolve_backend
 
     backend = resolve_backend(sc, sc.simulation.backend)
     lead, fol = sc.leader, sc.follower

@@ -19,7 +19,7 @@ jit = numba.njit(cache=True, nogil=True)
 
 _LOOP = make_loop(P2.kinematics, P2.terms, P2.singularity_measure)
 _rhs, _signals_at, _sampled = _LOOP.rhs, _LOOP.signals_at, _LOOP.sampled_loop
-_step, _follower_side, _rk4 = _LOOP.controller_step, _LOOP.follower_side, _LOOP.plant_rk4
+_step, _command, _rk4 = _LOOP.controller_step, _LOOP.command, _LOOP.plant_rk4
 
 
 @jit
@@ -47,6 +47,13 @@ def sampled_loop(PL, PF, S, c_m, c, c_pm, c_p, q_m, dq_m, q, dq, times, substeps
 def controller_step(PF, S, t, c_m, c, q_m, q, dq, dx_m, D):  # noqa: ANN001, ANN201
     """One sample of the embeddable controller: ``S`` and ``D`` are written."""
     _step(PF[0], S[0], t, c_m, c, q_m, q, dq, dx_m, D)
+
+
+@jit
+def command(PF, S, W, t, c_m, c, q_m, present, q, dq, dx_m, timeout, damping, D):  # noqa: ANN001, ANN201, E501
+    """One sample behind the safety layer; returns ``(code, entered safe mode)``."""
+    return _command(PF[0], S[0], W[0], t, c_m, c, q_m, present, q, dq, dx_m, timeout, damping,
+                    D)
 
 
 @jit

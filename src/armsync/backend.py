@@ -1,0 +1,47 @@
+"""The one place where an implementation (backend) is chosen for a scenario."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from armsync.config import Scenario
+from armsync.errors import InputError
+
+Backend = Literal["auto", "numba", "fused", "numpy"]
+
+
+def numba_available() -> bool:
+    """Whether numba imports (the compiled backend is optional)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return False
+    return True
+
+
+def _pose_pair(sc: Scenario) -> bool:
+    arms = (sc.leader, sc.follower)
+    return all(type(a).__name__ == "PinocchioArm" and getattr(a, "coordinates", "") == "pose-zyx"
+               for a in arms)
+
+
+def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused", "numpy"]:
+    """The implementation a scenario gets (the only place a backend is chosen).
+
+    ``"auto"``: ``"numba"`` (everything compiled) for two-link scenarios, ``"fused"``
+    (fewest Pinocchio calls + one compiled call for the laws) for 6-DOF ``pose-zyx``
+    URDF pairs, ``"numpy"`` otherwise or without numba. Every backend runs the same
+    functions of :mod:`armsync.control`, compiled or not.
+    """
+    from armsync.models.planar2 import Planar2
+
+    two_link = isinstance(sc.leader, Planar2) and isinstance(sc.follower, Planar2)
+    if backend == "numba" and not two_link:
+        raise InputError("simulation.backend: 'numba' covers two-link (Planar2) arms only")
+    if backend == "fused" and not _pose_pair(sc):
+        raise InputError("simulation.backend: 'fused' covers 6-DOF pose-zyx URDF arms only")
+    if backend == "numpy" or not numba_available():
+        return "numpy"
+    if two_link:
+        return "numba"
+    return "fused" if _pose_pair(sc) else "numpy"
