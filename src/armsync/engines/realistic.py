@@ -1,190 +1,194 @@
 """The realistic engine: sensors, a link, actuators and a plant backend around the laws.
 
 Per controller sample ``t_k``: each controller reads the newest sensor sample that has
-arrived (delay, drops); the leader tracker and
-:class:`~armsync.controller.SyncController` compute commands at the (jittered) update
-time; the actuators saturate and rate-limit them; the plants (the model's ODE or
-MuJoCo) are advanced to ``t_{k+1}`` in sensor periods. With an ODE plant and ideal
-sensors and actuators this is the ideal sampled loop exactly.
+arrived (delay, drops); the leader tracker and the follower's command (the virtual
+manipulator behind the safety layer, or another leader-velocity source) are computed at
+the (jittered) update time; the drives saturate and rate-limit them; the plants (the
+model's ODE or MuJoCo) are advanced to ``t_{k+1}`` in sensor periods, the sensors
+sampling the true state at the end of each. The period is
+:func:`armsync.engines.realistic_loop.make_realistic`'s ``tick``. With ODE plants and
+two-link arms the whole run is one compiled call; with MuJoCo, Python steps the engine
+between a compiled ``tick`` and a compiled ``sample_both``. With ideal sensors and
+actuators this is the ideal sampled loop exactly.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
+from armsync.backend import resolve_backend
 from armsync.config import Scenario
-from armsync.control.leader import leader_torque
-from armsync.engines.state import initial_state, sample_times
-from armsync.models.base import ArmModel, Array
+from armsync.control.actuators import actuator_dtype
+from armsync.control.estimators import SOURCE_CODES, bandwidth_of, estimator_dtype, new_estimator
+from armsync.control.params import follower_params, initial_virtual_state, leader_params
+from armsync.control.safety import new_watchdog
+from armsync.control.sensors import DIFFERENCE, IDEAL, quantize, sensor_dtype, sensor_settings_dtype
+from armsync.engines.realistic_loop import (
+    HARDWARE_SIGNALS,
+    NON_FINITE_COMMAND,
+    link_dtype,
+    python_realistic,
+    settings_dtype,
+)
+from armsync.engines.state import failure_of, initial_state, sample_times, split_state
+from armsync.models.base import Array
 from armsync.progress import Ticker
-from armsync.result import ArmName, Failure
+from armsync.result import SIGNALS, Failure
+
+__all__ = ["HARDWARE_SIGNALS", "run"]
 
 
-def check_arm(sc: Scenario, arm: ArmName, model: ArmModel, t: float, block: Array
-              ) -> Failure | None:
-    """Failure of one arm's block ``(q, dq)`` (``(q_v, z)`` for the virtual one), if any."""
-    from armsync.engines.state import FAIL_REASONS, check_block
-
-    n = sc.leader.n
-    st = sc.simulation
-    code = check_block(block[:n], block[n:], model.singularity_measure(block[:n])
-                       if np.all(np.isfinite(block[:n])) else np.inf, st.singular_threshold,
-                       st.divergence_bound)
-    if code == 0:
-        return None
-    if code == 2:
-        return Failure(arm, t, f"{FAIL_REASONS[2]} {st.divergence_bound:g}")
-    if code == 3:
-        return Failure(arm, t, f"singular configuration: singularity measure "
-                               f"{model.singularity_measure(block[:n]):.3g} < "
-                               f"{st.singular_threshold:g}")
-    return Failure(arm, t, FAIL_REASONS[code])
-
-
-#: Extra signals of runs with hardware effects (measured values and commands).
-HARDWARE_SIGNALS = ("q_m_meas", "dq_m_meas", "q_meas", "dq_meas", "tau_m_cmd", "tau_cmd")
+def _records(sc: Scenario, y: Array) -> dict[str, Any]:
+    """Every record of the loop, fresh, for ``sc`` starting at ``y``."""
+    st, ss, sf, n = sc.simulation, sc.sensors, sc.safety, sc.leader.n
+    q_m0, _, q_v0, z0, _, _ = split_state(y, n)
+    fs = ss.rate_hz or st.sample_rate_hz
+    source = sc.follower_control.velocity_source
+    RS = np.zeros(1, settings_dtype())
+    RS["timeout"], RS["damping"], RS["dls_threshold"] = (sf.leader_timeout_s, sf.stop_damping,
+                                                         sf.dls_threshold)
+    RS["source"], RS["jitter"], RS["dt"] = SOURCE_CODES[source], ss.jitter_s, st.dt
+    RS["thr"], RS["bound"] = st.singular_threshold, st.divergence_bound
+    RS["substeps"], RS["over"] = st.plant_substeps, int(round(fs / st.sample_rate_hz))
+    SS = np.zeros(1, sensor_settings_dtype())
+    SS["step"] = 2.0 * math.pi / ss.counts_per_rev if ss.counts_per_rev else 0.0
+    SS["noise_std"], SS["drop_p"], SS["delay"] = ss.noise_std, ss.drop_probability, ss.delay_s
+    SS["velocity"] = IDEAL if ss.velocity == "ideal" else DIFFERENCE
+    SS["filter_hz"] = ss.velocity_filter_hz
+    capacity = int(math.ceil(ss.delay_s * fs)) + 3  # samples in flight, with a margin
+    enc = [np.zeros(1, sensor_dtype(n, capacity)) for _ in range(2)]
+    drives = [np.zeros(1, actuator_dtype(n)) for _ in range(2)]
+    for A in drives:
+        for name, field in (("torque_limit", "limit"), ("torque_rate_limit", "rate")):
+            v = np.broadcast_to(np.asarray(getattr(sc.actuators, name), dtype=float), (n,))
+            A[field] = np.where(v > 0, v, np.inf)
+    x_m0 = np.asarray(sc.leader.fk(q_m0), dtype=float)
+    ES = (np.zeros(1, estimator_dtype(n)) if source == "virtual-manipulator"
+          else new_estimator(source, bandwidth_of(sc.virtual.L2), x_m0))
+    LS = np.zeros(1, link_dtype(n))
+    LS["last_leader_t"], LS["x_link"] = math.nan, x_m0
+    return {"PL": leader_params(sc), "PF": follower_params(sc), "RS": RS,
+            "S": initial_virtual_state(n, q_v0, z0), "W": new_watchdog(n), "ES": ES, "LS": LS,
+            "SS": SS, "Em": enc[0], "Ef": enc[1], "Am": drives[0], "Af": drives[1]}
 
 
 def run(sc: Scenario, signals: dict[str, Array], tick: Ticker | None = None
         ) -> tuple[int, Failure | None, dict[str, Any]]:
-    """The sampled-data loop with a plant backend, sensors and actuators in between.
-
-    Per controller sample ``t_k``: each controller reads the newest sensor sample that
-    has arrived (delay, drops); the leader tracker and
-    :class:`~armsync.controller.SyncController` compute commands at the (jittered)
-    update time; the actuators saturate and rate-limit them; the plants are advanced to
-    ``t_{k+1}`` in sensor periods (``sensors.rate_hz``, a multiple of the controller
-    rate), the sensors sampling the true state at the end of each, with the previous
-    torques held until the jittered update.
-    With an ODE plant and ideal sensors and actuators this is the standard loop exactly.
-    """
-    from armsync.control.estimators import Estimator, bandwidth_of
-    from armsync.control.follower import reference_follower_torque
-    from armsync.controller import NonFiniteCommand, SyncController
-    from armsync.hardware import Actuator, JointSensor
-    from armsync.plants import PlantInstability, make_plant
-
-    st, hw = sc.simulation, sc.plant
-    n = sc.leader.n
+    """Run the realistic loop; returns the samples filled, the failure and hardware data."""
+    st, n = sc.simulation, sc.leader.n
     grid = sample_times(sc)
     y = initial_state(sc)
+    q_m, dq_m, _, _, q, dq = (b.copy() for b in split_state(y, n))
+    R = _records(sc, y)
+    step = float(R["SS"][0]["step"])
+    q_m0, q0 = quantize(q_m, step), quantize(q, step)  # the readings before any arrives
     rng = np.random.default_rng(sc.sensors.seed)
-    plants = {arm: make_plant(model, y[off:off + n], y[off + n:off + 2 * n], backend=hw.backend,
-                              timestep=hw.timestep, integrator=hw.integrator,
-                              substeps=st.plant_substeps, name=arm)
-              for arm, model, off in (("leader", sc.leader, 0), ("follower", sc.follower, 4 * n))}
     sf = sc.safety
-    sensors = {arm: JointSensor(sc.sensors, n, rng) for arm in plants}
-    acts = {arm: Actuator(sc.actuators, n) for arm in plants}
-    ctrl = SyncController(sc)
-    for name in HARDWARE_SIGNALS:
-        signals.setdefault(name, np.full((grid.size, n), np.nan))
-    signals.setdefault("cond_J", np.full((grid.size, 1), np.nan))
-    last_leader_t: float | None = None
-    dls_steps = 0
-    source = sc.follower_control.velocity_source
-    est = None if source == "virtual-manipulator" else Estimator(
-        source, bandwidth_of(sc.virtual.L2), sc.leader.fk(y[0:n]))  # type: ignore[arg-type]
-    x_link = sc.leader.fk(y[0:n])
-    held: dict[str, Array] = {arm: np.zeros(n) for arm in plants}
-    over = int(round((sc.sensors.rate_hz or st.sample_rate_hz) / st.sample_rate_hz))
-    for arm, plant in plants.items():  # the first samples, at t = 0
-        sensors[arm].sample(0.0, plant.q, plant.dq)
-    filled, failure = grid.size, None
-    tick = tick or Ticker(None, st.t_end)
-    for k, t in enumerate(grid):
-        t = float(t)
+    nan_times = np.asarray(sf.fault_leader_nan_s, dtype=float)
+    gaps = np.asarray(sf.fault_leader_gap_s, dtype=float).reshape(-1, 2)
+    rows = np.full((grid.size, len(SIGNALS) + len(HARDWARE_SIGNALS), n), np.nan)
+    cond = np.full(grid.size, np.nan)
+    backend = resolve_backend(sc, st.backend)
+    order = ("PL", "PF", "RS", "S", "W", "ES", "LS", "SS", "Em", "Ef", "Am", "Af")
+    if backend == "numba" and sc.plant.backend == "ode":
+        from armsync.fast import planar2
+
+        c_m, c = sc.leader.coeffs, sc.follower.coeffs  # type: ignore[attr-defined]
+        ode_loop: Any = planar2.realistic_ode_loop
+        filled, code, arm = ode_loop(
+            grid, rng, *(R[k] for k in order), c_m, c, c_m, c, q_m, dq_m, q, dq, q_m0, q0,
+            nan_times, gaps, rows, cond)
+        failure = None if code == 0 else _failure(sc, code, arm, float(grid[filled]))
+    else:
+        filled, failure = _python_driven(sc, backend, grid, rng, R, order, q_m, dq_m, q, dq,
+                                         q_m0, q0, nan_times, gaps, rows, cond,
+                                         tick or Ticker(None, st.t_end))
+    for i, name in enumerate((*SIGNALS, *HARDWARE_SIGNALS)):
+        signals[name] = rows[:, i, :]
+    signals["cond_J"] = cond[:, None]
+    return filled, failure, _hardware(R, filled, cond)
+
+
+def _failure(sc: Scenario, code: int, arm: int, t: float) -> Failure:
+    if code == NON_FINITE_COMMAND:
+        return Failure("follower", t, "non-finite command: the follower law's torque is not "
+                                      "finite; it was not sent")
+    return failure_of(sc, code, arm, t)
+
+
+def _python_driven(sc: Scenario, backend: str, grid: Array, rng: Any, R: dict[str, Any],
+                   order: tuple[str, ...], q_m: Array, dq_m: Array, q: Array, dq: Array,
+                   q_m0: Array, q0: Array, nan_times: Array, gaps: Array, rows: Array,
+                   cond: Array, tick: Ticker) -> tuple[int, Failure | None]:
+    """The loop with plant objects (MuJoCo, or any ODE plant) stepped from Python."""
+    from armsync.plants import PlantInstability, make_plant
+
+    st, hw, n = sc.simulation, sc.plant, sc.leader.n
+    plants = [make_plant(model, qq, dd, backend=hw.backend, timestep=hw.timestep,
+                         integrator=hw.integrator, substeps=st.plant_substeps, name=name)
+              for name, model, qq, dd in (("leader", sc.leader, q_m, dq_m),
+                                          ("follower", sc.follower, q, dq))]
+    if backend == "numba":
+        from armsync.fast import planar2
+
+        c_m, c = sc.leader.coeffs, sc.follower.coeffs  # type: ignore[attr-defined]
+        recs = [R[k] for k in order]
+        period: Any = planar2.realistic_tick
+        sample: Any = planar2.realistic_sample
+    else:
+        c_m, c = sc.leader, sc.follower
+        recs = [R[k][0] for k in order]
+        real = python_realistic(backend)
+        period, sample = real.tick, real.sample_both
+    SS, Em, Ef = recs[7], recs[8], recs[9]
+    D = np.zeros((10, n))
+    held = [np.zeros(n), np.zeros(n)]
+    over = int(R["RS"][0]["over"])
+    pm, pf = plants
+    sample(rng, SS, Em, Ef, float(grid[0]), pm.q, pm.dq, pf.q, pf.dq)
+    for k in range(grid.size):
+        t = float(grid[k])
         tick(t)
-        pm, pf = plants["leader"], plants["follower"]
-        failure = (check_arm(sc, "leader", sc.leader, t, np.concatenate([pm.q, pm.dq]))
-                   or check_arm(sc, "follower", sc.follower, t, np.concatenate([pf.q, pf.dq])))
-        if failure is not None:
-            filled = k
-            break
-        meas_m, meas_f = sensors["leader"].read(t), sensors["follower"].read(t)
-        if meas_m is None or meas_f is None:  # before the first sample arrives: as at rest
-            meas_m = meas_m or (sensors["leader"].quantize(y[0:n]), np.zeros(n))
-            meas_f = meas_f or (sensors["follower"].quantize(y[4 * n:5 * n]), np.zeros(n))
-        t_u = t + (rng.uniform(0.0, sc.sensors.jitter_s) if sc.sensors.jitter_s else 0.0)
-        x_d, dx_d, ddx_d = sc.path(t_u)
-        tau_m_cmd = leader_torque(sc.leader, sc.leader_control, meas_m[0], meas_m[1], x_d, dx_d,
-                                  ddx_d)
-        dx_m = sc.leader.jacobian(pm.q) @ pm.dq  # true: only the oracle-ff law uses it
-        t_lead = sensors["leader"].latest_time
-        fresh = t_lead is None or t_lead != last_leader_t  # a new leader sample arrived
-        last_leader_t = t_lead
-        link: Array | None = meas_m[0] if fresh else None  # the follower side's leader sample
-        if any(a <= t < b for a, b in sf.fault_leader_gap_s):  # injected: nothing arrives
-            link = None
-        elif any(abs(t - tn) < 0.5 * st.dt for tn in sf.fault_leader_nan_s):  # injected NaN
-            link = np.full(n, np.nan)
-        if est is not None:  # another leader-velocity source instead of the virtual one
-            if link is not None and bool(np.all(np.isfinite(link))):
-                x_link = sc.leader.fk(link)
-            x_ref, v_ref, a_ref = est.update(t_u, x_link, dx_m)
-            fo = reference_follower_torque(sc.follower, sc.follower_control, meas_f[0],
-                                           meas_f[1], x_ref, v_ref, a_ref)
-            tau_cmd = fo.tau
-            est_row = {"x_v": x_ref, "dx_v": v_ref, "e_v": x_ref - sc.leader.fk(pm.q),
-                       "z": np.zeros(n), "e": fo.e, "s": fo.s}
-        else:
-            try:
-                tau_cmd = ctrl.command(t_u, link, meas_f[0], meas_f[1], dx_m).copy()
-            except NonFiniteCommand as exc:
-                filled, failure = k, Failure("follower", t, f"non-finite command: {exc}")
-                break
-        s_vals = np.linalg.svd(sc.follower.jacobian(meas_f[0]), compute_uv=False)
-        signals["cond_J"][k, 0] = s_vals[0] / s_vals[-1] if s_vals[-1] > 0 else np.inf
-        dls_steps += bool(s_vals[-1] < sc.safety.dls_threshold)
-        failure = None if est is not None else check_arm(
-            sc, "virtual", sc.leader, t, np.concatenate([ctrl.q_v, ctrl.z]))
-        if failure is not None:
-            filled = k
-            break
-        h = (float(grid[k + 1]) - t) if k < grid.size - 1 else st.dt
-        applied = {"leader": acts["leader"].apply(tau_m_cmd, h),
-                   "follower": acts["follower"].apply(tau_cmd, h)}
-        last = ctrl.last
-        row = {"x_d": x_d, "dx_d": dx_d, "x_m": sc.leader.fk(pm.q), "dx_m": dx_m,
-               "x_v": last["x_v"], "dx_v": last["dx_v"], "x": sc.follower.fk(pf.q),
-               "dx": sc.follower.jacobian(pf.q) @ pf.dq, "e_v": last["e_v"], "z": last["z"],
-               "e": last["e"], "s": last["s"], "q_m": pm.q, "dq_m": pm.dq, "q_v": ctrl.q_v,
-               "q": pf.q, "dq": pf.dq, "tau_m": applied["leader"], "tau": applied["follower"],
-               "q_m_meas": meas_m[0], "dq_m_meas": meas_m[1], "q_meas": meas_f[0],
-               "dq_meas": meas_f[1], "tau_m_cmd": tau_m_cmd, "tau_cmd": tau_cmd}
-        if est is not None:
-            row.update(est_row)
-            row["q_v"] = np.full(n, np.nan)
-        for name, value in row.items():
-            signals[name][k] = value
+        code, arm, lag, tau_m, tau = period(k, grid, rng, *recs, c_m, c, pm.q, pm.dq, pf.q,
+                                            pf.dq, q_m0, q0, nan_times, gaps, D, rows[k],
+                                            cond[k:k + 1])
+        if code != 0:
+            return k, _failure(sc, code, arm, t)
         if k == grid.size - 1:
             break
-        lag = t_u - t
-        h_s = h / over  # sensor period; the jitter (< h_s) falls in its first chunk
+        h_s = (float(grid[k + 1]) - t) / over
         try:
             for j in range(over):
-                for arm, plant in plants.items():
+                for i, plant in enumerate(plants):
                     if j == 0 and lag > 0:
-                        plant.step(held[arm], lag)
-                    plant.step(applied[arm], h_s - (lag if j == 0 else 0.0))
-                    held[arm] = applied[arm]
+                        plant.step(held[i], lag)
+                    plant.step((tau_m, tau)[i], h_s - (lag if j == 0 else 0.0))
+                    held[i] = (tau_m, tau)[i]
                 t_s = float(grid[k + 1]) if j == over - 1 else t + (j + 1) * h_s
-                for arm, plant in plants.items():
-                    sensors[arm].sample(t_s, plant.q, plant.dq)
+                sample(rng, SS, Em, Ef, t_s, pm.q, pm.dq, pf.q, pf.dq)
         except PlantInstability as exc:
-            arm_name: ArmName = "leader" if exc.arm == "leader" else "follower"
-            filled, failure = k + 1, Failure(arm_name, float(grid[k + 1]), str(exc))
-            break
-    hardware: dict[str, Any] = {
-        "saturated_fraction": {arm: a.saturated / max(a.updates, 1) for arm, a in acts.items()},
-        "dropped_fraction": {arm: s.dropped / max(s.samples, 1) for arm, s in sensors.items()},
-        "leader_samples_missed": ctrl.leader_samples_missed,
-        "events": list(ctrl.events),
-        "dls_active_fraction": dls_steps / max(filled, 1),
-        "max_condition_number": float(np.nanmax(signals["cond_J"][:max(filled, 1)])),
+            return k + 1, Failure("leader" if exc.arm == "leader" else "follower",
+                                  float(grid[k + 1]), str(exc))
+    return grid.size, None
+
+
+def _hardware(R: dict[str, Any], filled: int, cond: Array) -> dict[str, Any]:
+    """What the hardware did: saturation, drops, missed samples, safe mode, DLS, cond(J)."""
+    W = R["W"][0]
+    sf = R["RS"][0]
+    events = [] if math.isnan(W["safe_since"]) else [
+        {"t_s": float(W["safe_since"]), "event": "safe-mode",
+         "reason": f"no valid leader sample for more than {float(sf['timeout']):g} s"}]
+    return {
+        "saturated_fraction": {arm: int(R[k][0]["saturated"]) / max(int(R[k][0]["updates"]), 1)
+                               for arm, k in (("leader", "Am"), ("follower", "Af"))},
+        "dropped_fraction": {arm: int(R[k][0]["dropped"]) / max(int(R[k][0]["samples"]), 1)
+                             for arm, k in (("leader", "Em"), ("follower", "Ef"))},
+        "leader_samples_missed": int(W["missed"]),
+        "events": events,
+        "dls_active_fraction": int(R["LS"][0]["dls_steps"]) / max(filled, 1),
+        "max_condition_number": float(np.nanmax(cond[:max(filled, 1)])),
     }
-    return filled, failure, hardware
-
-

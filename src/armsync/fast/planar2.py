@@ -13,6 +13,7 @@ from __future__ import annotations
 import numba
 
 from armsync.engines.loop import make_loop
+from armsync.engines.realistic_loop import make_realistic
 from armsync.models import planar2 as P2
 
 jit = numba.njit(cache=True, nogil=True)
@@ -60,3 +61,32 @@ def command(PF, S, W, t, c_m, c, q_m, present, q, dq, dx_m, timeout, damping, D)
 def plant_rk4(c, q, dq, tau, h, substeps):  # noqa: ANN001, ANN201
     """One arm's plant, Eq. (1), advanced by RK4 over ``h`` with ``tau`` held."""
     return _rk4(c, (q[0], q[1]), (dq[0], dq[1]), tau, h, substeps)
+
+
+_REAL = make_realistic(_LOOP, P2.kinematics, P2.terms, P2.singularity_measure)
+_tick, _sample_both, _ode_loop = _REAL.tick, _REAL.sample_both, _REAL.ode_loop
+
+
+@jit
+def realistic_ode_loop(times, rng, PL, PF, RS, S, W, ES, LS, SS, Em, Ef, Am, Af, c_m, c,  # noqa: ANN001, ANN201, E501
+                       c_pm, c_p, q_m, dq_m, q, dq, q_m0, q0, nan_times, gaps, rows, cond):
+    """The realistic run with ODE plants, compiled end to end (records as 1-element arrays)."""
+    return _ode_loop(times, rng, PL[0], PF[0], RS[0], S[0], W[0], ES[0], LS[0], SS[0], Em[0],
+                     Ef[0], Am[0], Af[0], c_m, c, c_pm, c_p, (q_m[0], q_m[1]),
+                     (dq_m[0], dq_m[1]), (q[0], q[1]), (dq[0], dq[1]), q_m0, q0, nan_times,
+                     gaps, rows, cond)
+
+
+@jit
+def realistic_tick(k, times, rng, PL, PF, RS, S, W, ES, LS, SS, Em, Ef, Am, Af, c_m, c, q_m,  # noqa: ANN001, ANN201, E501
+                   dq_m, q, dq, q_m0, q0, nan_times, gaps, D, row, cond):
+    """One controller period of the realistic loop (the plants stepped by the caller)."""
+    return _tick(k, times, rng, PL[0], PF[0], RS[0], S[0], W[0], ES[0], LS[0], SS[0], Em[0],
+                 Ef[0], Am[0], Af[0], c_m, c, q_m, dq_m, q, dq, q_m0, q0, nan_times, gaps, D,
+                 row, cond)
+
+
+@jit
+def realistic_sample(rng, SS, Em, Ef, t, q_m, dq_m, q, dq):  # noqa: ANN001, ANN201
+    """Both arms' encoders sample the true state at ``t``."""
+    _sample_both(rng, SS[0], Em[0], Ef[0], t, q_m, dq_m, q, dq)

@@ -1,0 +1,216 @@
+r"""The realistic loop composed once: sensors, link, laws, drives, plants, on records.
+
+:func:`make_realistic` composes the pure functions of :mod:`armsync.control` (encoders,
+safety layer, estimators, drives, the laws) and the arm family's term functions into:
+
+``tick``
+    One controller period up to the torques the plants receive, with its row of
+    signals: read the encoders (delay, drops), draw the update jitter, the leader's
+    tracker on its measured state, the link to the follower side (fault injection), the
+    follower's command (virtual manipulator behind the safety layer, or another
+    leader-velocity source), the drives.
+``sample_both``
+    Both arms' encoders sample the true state.
+``ode_loop``
+    The whole run with the model's ODE as the plant (RK4, torques held), compiled end
+    to end for two-link arms. A physics-engine plant is stepped from Python between a
+    ``tick`` and a ``sample_both`` instead (:mod:`armsync.engines.realistic`).
+
+Per controller sample ``t_k`` the order of operations, and of the random draws (encoder
+noise and drops, jitter), is that of the original description in
+``docs/realistic.md``; the same seed gives the same run, compiled or not.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import numpy as np
+from numba.extending import register_jitable
+
+from armsync.control.actuators import actuate
+from armsync.control.estimators import estimator_update
+from armsync.control.follower import follower_law
+from armsync.control.safety import all_finite
+from armsync.control.sensors import sensor_read, sensor_sample
+from armsync.control.sync import NON_FINITE
+from armsync.engines.loop import Loop
+from armsync.engines.state import check_block, write_signals
+from armsync.linalg import mv, put, singular_values, sub
+from armsync.models.base import Array
+from armsync.opspace import joint_torque, opspace_from_joint
+
+#: Failure code of a tick whose follower torque is not finite (codes 1-3: check_block).
+NON_FINITE_COMMAND = 4
+#: Rows of a realistic run beyond :data:`armsync.result.SIGNALS`, in order.
+HARDWARE_SIGNALS = ("q_m_meas", "dq_m_meas", "q_meas", "dq_meas", "tau_m_cmd", "tau_cmd")
+VIRTUAL_MANIPULATOR = 0
+
+
+def settings_dtype() -> np.dtype:
+    """Fields of the loop's constant settings."""
+    return np.dtype([("timeout", "f8"), ("damping", "f8"), ("dls_threshold", "f8"),
+                     ("source", "i8"), ("jitter", "f8"), ("dt", "f8"), ("thr", "f8"),
+                     ("bound", "f8"), ("substeps", "i8"), ("over", "i8")])
+
+
+def link_dtype(n: int) -> np.dtype:
+    """Fields of the link's state: the last leader sample time, the last valid x_m."""
+    return np.dtype([("last_leader_t", "f8"), ("x_link", "f8", (n,)), ("dls_steps", "i8")])
+
+
+class Realistic(NamedTuple):
+    """The pieces of the realistic loop for one arm family (see :func:`make_realistic`)."""
+
+    tick: Callable[..., Any]
+    sample_both: Callable[..., Any]
+    ode_loop: Callable[..., Any]
+
+
+def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callable[..., Any],
+                   singularity: Callable[..., Any]) -> Realistic:
+    """The realistic loop on top of ``loop`` (:func:`~armsync.engines.loop.make_loop`)."""
+    leader_command, command, plant_rk4 = loop.leader_command, loop.command, loop.plant_rk4
+
+    @register_jitable
+    def reference_side(PF: Any, c: Any, q: Array, dq: Array, x_ref: Array, v_ref: Array,
+                       a_ref: Array) -> tuple[Array, Array, Array]:
+        """The follower law (21)-(28) on another source's reference: ``(tau, e, s)``."""
+        x, J, dJ, M, C, F, g = dynamics(c, q, dq)
+        M_x, C_x, F_x, g_x, _ = opspace_from_joint(M, C, F, g, J, dJ, PF["dls_threshold"])
+        tau_x, e, _, s = follower_law(x, mv(J, dq), M_x, C_x, F_x, g_x, x_ref, v_ref, a_ref,
+                                      PF["Lambda"], PF["K_p"], PF["K_d"], PF["use_F"])
+        return joint_torque(J, tau_x), e, s
+
+    @register_jitable
+    def tick(k: int, times: Array, rng: Any, PL: Any, PF: Any, RS: Any, S: Any, W: Any,
+             ES: Any, LS: Any, SS: Any, Em: Any, Ef: Any, Am: Any, Af: Any, c_m: Any, c: Any,
+             q_m: Array, dq_m: Array, q: Array, dq: Array, q_m0: Array, q0: Array,
+             nan_times: Array, gaps: Array, D: Array, row: Array, cond: Array
+             ) -> tuple[int, int, float, Array, Array]:
+        """One controller period; returns ``(code, arm, lag, tau_m, tau)`` (code 0: ok)."""
+        n = len(q_m0)
+        t = times[k]
+        code = check_block(q_m, dq_m, singularity(c_m, q_m), RS["thr"], RS["bound"])
+        if code != 0:
+            return code, 0, 0.0, np.zeros(n), np.zeros(n)
+        code = check_block(q, dq, singularity(c, q), RS["thr"], RS["bound"])
+        if code != 0:
+            return code, 2, 0.0, np.zeros(n), np.zeros(n)
+        zero = np.zeros(n)
+        has_m, has_f = sensor_read(Em, SS, t), sensor_read(Ef, SS, t)
+        qm_meas = Em["latest_q"].copy() if has_m else q_m0.copy()  # before the first: at rest
+        dqm_meas = Em["latest_dq"].copy() if has_m else zero.copy()
+        qf_meas = Ef["latest_q"].copy() if has_f else q0.copy()
+        dqf_meas = Ef["latest_dq"].copy() if has_f else zero.copy()
+        t_u = t + rng.uniform(0.0, RS["jitter"]) if RS["jitter"] > 0.0 else t
+        tau_m_cmd, x_d, dx_d, _, _ = leader_command(PL, t_u, -1, c_m, qm_meas, dqm_meas)
+        x_m, J_m = kinematics(c_m, q_m)
+        dx_m = mv(J_m, dq_m)  # true: only the oracle-ff law and the oracle source read it
+        t_lead = Em["latest_t"] if has_m else math.nan
+        present = (not has_m) or t_lead != LS["last_leader_t"]  # a new leader sample
+        LS["last_leader_t"] = t_lead
+        link = qm_meas.copy()
+        for i in range(len(gaps)):  # injected: nothing arrives
+            if gaps[i, 0] <= t < gaps[i, 1]:
+                present = False
+        if present:
+            for i in range(len(nan_times)):  # injected: a NaN sample
+                if abs(t - nan_times[i]) < 0.5 * RS["dt"]:
+                    link[:] = np.nan
+        if RS["source"] != VIRTUAL_MANIPULATOR:
+            if present and all_finite(link):
+                put(LS["x_link"], kinematics(c_m, link)[0])
+            x_ref, v_ref, a_ref = estimator_update(ES, t_u, LS["x_link"].copy(), dx_m)
+            tau_ref, e, s = reference_side(PF, c, qf_meas, dqf_meas, x_ref, v_ref, a_ref)
+            tau_cmd = zero.copy()
+            put(tau_cmd, tau_ref)
+            put(D[2], x_ref)
+            put(D[3], v_ref)
+            put(D[4], sub(x_ref, x_m))
+            put(D[5], zero)
+            put(D[8], e)
+            put(D[9], s)
+        else:
+            code, _ = command(PF, S, W, t_u, c_m, c, link, present, qf_meas, dqf_meas, dx_m,
+                              RS["timeout"], RS["damping"], D)
+            if code == NON_FINITE:
+                return NON_FINITE_COMMAND, 2, 0.0, zero, zero
+            tau_cmd = D[0].copy()
+        sv = singular_values(kinematics(c, qf_meas)[1])
+        cond[0] = sv[0] / sv[-1] if sv[-1] > 0 else np.inf
+        if sv[-1] < RS["dls_threshold"]:
+            LS["dls_steps"] += 1
+        if RS["source"] == VIRTUAL_MANIPULATOR:
+            code = check_block(S["q_v"], S["z"], singularity(c_m, S["q_v"]), RS["thr"],
+                               RS["bound"])
+            if code != 0:
+                return code, 1, 0.0, zero, zero
+        h = times[k + 1] - t if k < len(times) - 1 else RS["dt"]
+        tau_m = actuate(Am, tau_m_cmd, h)
+        tau = actuate(Af, tau_cmd, h)
+        x, J = kinematics(c, q)
+        q_v = S["q_v"].copy() if RS["source"] == VIRTUAL_MANIPULATOR else np.full(n, np.nan)
+        write_signals(row, x_d, dx_d, x_m, dx_m, D[2], D[3], x, mv(J, dq), D[4], D[5], D[8],
+                      D[9], q_m, dq_m, q_v, q, dq, tau_m, tau)
+        put(row[19], qm_meas)
+        put(row[20], dqm_meas)
+        put(row[21], qf_meas)
+        put(row[22], dqf_meas)
+        put(row[23], tau_m_cmd)
+        put(row[24], tau_cmd)
+        return 0, 0, t_u - t, tau_m, tau
+
+    @register_jitable
+    def sample_both(rng: Any, SS: Any, Em: Any, Ef: Any, t: float, q_m: Array, dq_m: Array,
+                    q: Array, dq: Array) -> None:
+        """The leader's encoders, then the follower's, sample the true state at ``t``."""
+        sensor_sample(Em, SS, rng, t, q_m, dq_m)
+        sensor_sample(Ef, SS, rng, t, q, dq)
+
+    @register_jitable
+    def ode_loop(times: Array, rng: Any, PL: Any, PF: Any, RS: Any, S: Any, W: Any, ES: Any,
+                 LS: Any, SS: Any, Em: Any, Ef: Any, Am: Any, Af: Any, c_m: Any, c: Any,
+                 c_pm: Any, c_p: Any, q_m: Array, dq_m: Array, q: Array, dq: Array,
+                 q_m0: Array, q0: Array, nan_times: Array, gaps: Array, rows: Array,
+                 cond: Array) -> tuple[int, int, int]:
+        """The whole run with ODE plants; returns ``(samples filled, code, arm)``."""
+        n = len(q_m0)
+        D = np.zeros((10, n))
+        held_m: Array = np.zeros(n)
+        held: Array = np.zeros(n)
+        N, substeps, over = len(times), RS["substeps"], RS["over"]
+        sample_both(rng, SS, Em, Ef, times[0], q_m, dq_m, q, dq)
+        for k in range(N):
+            code, arm, lag, tau_m, tau = tick(k, times, rng, PL, PF, RS, S, W, ES, LS, SS, Em,
+                                              Ef, Am, Af, c_m, c, q_m, dq_m, q, dq, q_m0, q0,
+                                              nan_times, gaps, D, rows[k], cond[k:k + 1])
+            if code != 0:
+                return k, code, arm
+            if k == N - 1:
+                break
+            t = times[k]
+            h_s = (times[k + 1] - t) / over  # sensor period; the jitter falls in its first
+            for j in range(over):
+                if j == 0 and lag > 0.0:  # the previous torques act until the late update
+                    q_m, dq_m = plant_rk4(c_pm, q_m, dq_m, held_m, lag, substeps)
+                    q, dq = plant_rk4(c_p, q, dq, held, lag, substeps)
+                step = h_s - (lag if j == 0 else 0.0)
+                q_m, dq_m = plant_rk4(c_pm, q_m, dq_m, tau_m, step, substeps)
+                q, dq = plant_rk4(c_p, q, dq, tau, step, substeps)
+                held_m, held = tau_m, tau
+                t_s = times[k + 1] if j == over - 1 else t + (j + 1) * h_s
+                sample_both(rng, SS, Em, Ef, t_s, q_m, dq_m, q, dq)
+        return N, 0, 0
+
+    return Realistic(tick, sample_both, ode_loop)
+
+
+def python_realistic(backend: str) -> Realistic:
+    """The realistic loop of the Python-driven backends (model objects as the arms)."""
+    from armsync.engines.loop import python_loop
+    from armsync.models.base import arm_dynamics, arm_kinematics, arm_singularity
+
+    return make_realistic(python_loop(backend), arm_kinematics, arm_dynamics, arm_singularity)
