@@ -191,23 +191,25 @@ def test_progress_bar_and_summary_and_quiet(tmp_path: Path, monkeypatch: pytest.
     assert capsys.readouterr() == ("", "")
 
 
-@pytest.mark.parametrize("mode, changes", [
-    ("continuous", {}), ("sampled", {}),  # the compiled sampled loop reports only its end
-    ("sampled", {"noise": 1e-6}),         # the hardware loop
+@pytest.mark.parametrize("mode, plant, steady", [
+    ("continuous", None, True),
+    ("sampled", None, False),      # the compiled sampled loop reports only its end
+    ("sampled", "ode", False),     # the compiled realistic loop too
+    ("sampled", "mujoco", True),   # the realistic loop stepping MuJoCo from Python
 ])
-def test_simulate_reports_progress_up_to_the_end(paper: Scenario, mode: str,
-                                                 changes: dict[str, float]) -> None:
+def test_simulate_reports_progress_up_to_the_end(paper: Scenario, mode: str, plant: str | None,
+                                                 steady: bool) -> None:
     import dataclasses
 
-    from armsync.hardware import SensorSettings
+    from armsync.hardware import PlantSettings, SensorSettings
 
     sc = with_sim(paper, mode=mode, t_end=3.0)
-    if changes:
-        sc = dataclasses.replace(sc, sensors=SensorSettings(noise_std=changes["noise"]))
+    if plant is not None:
+        sc = dataclasses.replace(sc, sensors=SensorSettings(noise_std=1e-6),
+                                 plant=PlantSettings(backend=plant))
     seen: list[float] = []
     armsync.simulate(sc, progress=seen.append)
     assert seen[-1] == pytest.approx(3.0)
     assert all(b >= a for a, b in zip(seen, seen[1:], strict=False))
     assert len(seen) <= 250
-    if mode == "continuous" or changes:
-        assert len(seen) > 50  # steady reports, not one at the end
+    assert (len(seen) > 50) == steady  # steady reports, or one at the end
