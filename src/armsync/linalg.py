@@ -396,5 +396,14 @@ def _singular_values(A):  # noqa: ANN001, ANN202
     s = _shape(A)
     if s is None:
         return lambda A: np.linalg.svd(np.ascontiguousarray(A))[1]
+    if s == (2, 2):  # closed form; sigma_min = |det| / sigma_max keeps its precision
+        a, b, c, d = (_at("A", A, i, j) for i in range(2) for j in range(2))
+        return _compile(
+            f"def impl(A):\n    s1 = {a}**2 + {b}**2 + {c}**2 + {d}**2\n"
+            f"    s2 = np.sqrt(({a}**2 + {b}**2 - {c}**2 - {d}**2)**2 "
+            f"+ 4.0 * ({a} * {c} + {b} * {d})**2)\n"
+            f"    hi = np.sqrt(0.5 * (s1 + s2))\n"
+            f"    lo = abs({a} * {d} - {b} * {c}) / hi if hi > 0.0 else 0.0\n"
+            "    out = np.empty(2)\n    out[0], out[1] = hi, lo\n    return out\n")
     return _compile("def impl(A):\n" + _to_array_src("A", A, s)
                     + "    return np.linalg.svd(A_)[1]\n")

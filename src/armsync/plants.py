@@ -141,6 +141,22 @@ class MujocoPlant:
         """Joint velocities (a copy)."""
         return np.array(self.data.qvel)
 
+    def new_warnings(self) -> list[str]:
+        """Names of the MuJoCo warnings whose counters rose since the plant was made."""
+        warn = np.array(self.data.warning.number)
+        names = sorted((v.value, k) for k, v in self._mj.mjtWarning.__members__.items())
+        return [k for v, k in names if v < warn.size and warn[v] > self._warn[v]]
+
+    def warning_message(self, hit: list[str]) -> str:
+        """The failure text for the warnings ``hit``."""
+        return (f"MuJoCo warning {', '.join(hit)} on the {self.name} arm (MuJoCo would reset "
+                "the state silently)")
+
+    @property
+    def warning_baseline(self) -> Array:
+        """The warning counters when the plant was made."""
+        return self._warn
+
     def mass_matrix(self) -> Array:
         """MuJoCo's joint-space inertia at the current state (``mj_fullM``)."""
         n = self.model.nv
@@ -154,12 +170,9 @@ class MujocoPlant:
         self.data.ctrl[:] = tau
         self._mj.mj_step(self.model, self.data, nstep=steps)
         # warning counters accumulate over the substeps, so one check per call sees any
-        warn = np.array(self.data.warning.number)
-        if np.any(warn > self._warn):
-            names = sorted((v.value, k) for k, v in self._mj.mjtWarning.__members__.items())
-            hit = [k for v, k in names if v < warn.size and warn[v] > self._warn[v]]
-            raise PlantInstability(f"MuJoCo warning {', '.join(hit)} on the {self.name} "
-                                   "arm (MuJoCo would reset the state silently)", self.name)
+        hit = self.new_warnings()
+        if hit:
+            raise PlantInstability(self.warning_message(hit), self.name)
         if not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
             raise PlantInstability(f"non-finite MuJoCo state on the {self.name} arm", self.name)
 

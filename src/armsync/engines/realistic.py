@@ -27,6 +27,7 @@ from armsync.control.params import follower_params, initial_virtual_state, leade
 from armsync.control.safety import new_watchdog
 from armsync.control.sensors import DIFFERENCE, IDEAL, quantize, sensor_dtype, sensor_settings_dtype
 from armsync.engines.realistic_loop import (
+    ENGINE_WARNING,
     HARDWARE_SIGNALS,
     NON_FINITE_COMMAND,
     link_dtype,
@@ -102,6 +103,11 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker | None = None
             grid, rng, *(R[k] for k in order), c_m, c, c_m, c, q_m, dq_m, q, dq, q_m0, q0,
             nan_times, gaps, rows, cond)
         failure = None if code == 0 else _failure(sc, code, arm, float(grid[filled]))
+    elif backend == "numba" and sc.plant.backend == "mujoco" and R["RS"][0]["over"] == 1 \
+            and sc.sensors.jitter_s == 0:
+        filled, failure = _engine_driven(sc, grid, rng, R, order, q_m, dq_m, q, dq, q_m0, q0,
+                                         nan_times, gaps, rows, cond,
+                                         tick or Ticker(None, st.t_end))
     else:
         filled, failure = _python_driven(sc, backend, grid, rng, R, order, q_m, dq_m, q, dq,
                                          q_m0, q0, nan_times, gaps, rows, cond,
@@ -172,6 +178,54 @@ def _python_driven(sc: Scenario, backend: str, grid: Array, rng: Any, R: dict[st
         except PlantInstability as exc:
             return k + 1, Failure("leader" if exc.arm == "leader" else "follower",
                                   float(grid[k + 1]), str(exc))
+    return grid.size, None
+
+
+def _engine_driven(sc: Scenario, grid: Array, rng: Any, R: dict[str, Any],
+                   order: tuple[str, ...], q_m: Array, dq_m: Array, q: Array, dq: Array,
+                   q_m0: Array, q0: Array, nan_times: Array, gaps: Array, rows: Array,
+                   cond: Array, tick: Ticker) -> tuple[int, Failure | None]:
+    """MuJoCo plants: per period two ``mj_step`` calls and one compiled call, nothing else.
+
+    The compiled period reads the engine's state and warning counters and writes its
+    controls through MuJoCo's own arrays (views), so no array crosses Python.
+    """
+    import mujoco
+
+    from armsync.fast import planar2
+    from armsync.plants import MujocoPlant, make_plant
+
+    st, hw, n = sc.simulation, sc.plant, sc.leader.n
+    plants = [make_plant(model, qq, dd, backend=hw.backend, timestep=hw.timestep,
+                         integrator=hw.integrator, substeps=st.plant_substeps, name=name)
+              for name, model, qq, dd in (("leader", sc.leader, q_m, dq_m),
+                                          ("follower", sc.follower, q, dq))]
+    pm, pf = plants
+    assert isinstance(pm, MujocoPlant) and isinstance(pf, MujocoPlant)
+    dm, df = pm.data, pf.data
+    views = (dm.qpos, dm.qvel, df.qpos, df.qvel, dm.warning.number, pm.warning_baseline,
+             df.warning.number, pf.warning_baseline, dm.ctrl, df.ctrl)
+    nsteps = np.maximum(1, np.rint(np.diff(grid) / hw.timestep)).astype(int).tolist()
+    c_m, c = sc.leader.coeffs, sc.follower.coeffs  # type: ignore[attr-defined]
+    recs = [R[k] for k in order]
+    D = np.zeros((10, n))
+    args = (grid, rng, *recs, c_m, c, *views, q_m0, q0, nan_times, gaps, D, rows, cond)
+    period = planar2.bound_entry(planar2.realistic_engine_period, 0, *args)
+    step, mm, mf = mujoco.mj_step, pm.model, pf.model
+    for k in range(grid.size):
+        t = float(grid[k])
+        tick(t)
+        code, arm = period(k, *args)
+        if code == ENGINE_WARNING:
+            plant = (pm, pf)[0 if arm == 0 else 1]
+            return k, Failure(plant.name, t,  # type: ignore[arg-type]
+                              plant.warning_message(plant.new_warnings()))
+        if code != 0:
+            return k, _failure(sc, code, arm, t)
+        if k == grid.size - 1:
+            break
+        step(mm, dm, nstep=nsteps[k])
+        step(mf, df, nstep=nsteps[k])
     return grid.size, None
 
 

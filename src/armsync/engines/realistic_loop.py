@@ -44,6 +44,8 @@ from armsync.opspace import joint_torque, opspace_from_joint
 
 #: Failure code of a tick whose follower torque is not finite (codes 1-3: check_block).
 NON_FINITE_COMMAND = 4
+#: Failure code of a physics-engine period whose engine raised a warning.
+ENGINE_WARNING = 5
 #: Rows of a realistic run beyond :data:`armsync.result.SIGNALS`, in order.
 HARDWARE_SIGNALS = ("q_m_meas", "dq_m_meas", "q_meas", "dq_meas", "tau_m_cmd", "tau_cmd")
 VIRTUAL_MANIPULATOR = 0
@@ -67,6 +69,7 @@ class Realistic(NamedTuple):
     tick: Callable[..., Any]
     sample_both: Callable[..., Any]
     ode_loop: Callable[..., Any]
+    engine_period: Callable[..., Any]
 
 
 def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callable[..., Any],
@@ -205,7 +208,40 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
                 sample_both(rng, SS, Em, Ef, t_s, q_m, dq_m, q, dq)
         return N, 0, 0
 
-    return Realistic(tick, sample_both, ode_loop)
+    @register_jitable
+    def engine_period(k: int, times: Array, rng: Any, PL: Any, PF: Any, RS: Any, S: Any,
+                      W: Any, ES: Any, LS: Any, SS: Any, Em: Any, Ef: Any, Am: Any, Af: Any,
+                      c_m: Any, c: Any, qpos_m: Array, qvel_m: Array, qpos: Array,
+                      qvel: Array, warn_m: Array, warn0_m: Array, warn: Array,
+                      warn0: Array, ctrl_m: Array, ctrl: Array, q_m0: Array, q0: Array,
+                      nan_times: Array, gaps: Array, D: Array, rows: Array, cond: Array
+                      ) -> tuple[int, int]:
+        """A physics-engine period: the encoders sample the engine at ``t_k``, then ``tick``.
+
+        The torques go straight into the engine's controls; the row ``k`` of ``rows`` and
+        ``cond`` is written.
+
+        ``qpos``, ``qvel``, ``ctrl`` and the warning counters are the engine's own arrays
+        (views); the caller steps the engine to ``t_{k+1}`` in between. Returns
+        ``(code, arm)``: a ``tick`` code, or :data:`ENGINE_WARNING` when a warning counter
+        rose (the engine would reset its state silently).
+        """
+        for i in range(len(warn_m)):
+            if warn_m[i] > warn0_m[i]:
+                return ENGINE_WARNING, 0
+            if warn[i] > warn0[i]:
+                return ENGINE_WARNING, 2
+        q_m, dq_m, q, dq = qpos_m.copy(), qvel_m.copy(), qpos.copy(), qvel.copy()
+        sample_both(rng, SS, Em, Ef, times[k], q_m, dq_m, q, dq)
+        code, arm, _, tau_m, tau = tick(k, times, rng, PL, PF, RS, S, W, ES, LS, SS, Em, Ef,
+                                        Am, Af, c_m, c, q_m, dq_m, q, dq, q_m0, q0,
+                                        nan_times, gaps, D, rows[k], cond[k:k + 1])
+        if code == 0:
+            ctrl_m[:] = tau_m
+            ctrl[:] = tau
+        return code, arm
+
+    return Realistic(tick, sample_both, ode_loop, engine_period)
 
 
 def python_realistic(backend: str) -> Realistic:

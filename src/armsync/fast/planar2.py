@@ -10,6 +10,8 @@ know them, ``c_pm``, ``c_p`` as the plants have them.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numba
 
 from armsync.engines.loop import make_loop
@@ -65,6 +67,7 @@ def plant_rk4(c, q, dq, tau, h, substeps):  # noqa: ANN001, ANN201
 
 _REAL = make_realistic(_LOOP, P2.kinematics, P2.terms, P2.singularity_measure)
 _tick, _sample_both, _ode_loop = _REAL.tick, _REAL.sample_both, _REAL.ode_loop
+_engine_period = _REAL.engine_period
 
 
 @jit
@@ -90,3 +93,30 @@ def realistic_tick(k, times, rng, PL, PF, RS, S, W, ES, LS, SS, Em, Ef, Am, Af, 
 def realistic_sample(rng, SS, Em, Ef, t, q_m, dq_m, q, dq):  # noqa: ANN001, ANN201
     """Both arms' encoders sample the true state at ``t``."""
     _sample_both(rng, SS[0], Em[0], Ef[0], t, q_m, dq_m, q, dq)
+
+
+@jit
+def realistic_engine_period(k, times, rng, PL, PF, RS, S, W, ES, LS, SS, Em, Ef, Am, Af, c_m,  # noqa: ANN001, ANN201, E501
+                            c, qpos_m, qvel_m, qpos, qvel, warn_m, warn0_m, warn, warn0,
+                            ctrl_m, ctrl, q_m0, q0, nan_times, gaps, D, rows, cond):
+    """A physics-engine period of the realistic loop: sample, tick, controls written."""
+    return _engine_period(k, times, rng, PL[0], PF[0], RS[0], S[0], W[0], ES[0], LS[0], SS[0],
+                          Em[0], Ef[0], Am[0], Af[0], c_m, c, qpos_m, qvel_m, qpos, qvel,
+                          warn_m, warn0_m, warn, warn0, ctrl_m, ctrl, q_m0, q0, nan_times,
+                          gaps, D, rows, cond)
+
+
+def bound_entry(dispatcher: Any, *args: Any) -> Any:
+    """The compiled entry point of ``dispatcher`` for these arguments, without dispatch.
+
+    Calling ``dispatcher(*args)`` types every argument at every call (several
+    microseconds for a random generator); a loop that passes the same objects each time
+    calls the entry point of their signature directly. The arguments' types must not
+    change between calls.
+    """
+    from numba import typeof
+
+    sig = tuple(typeof(a) for a in args)
+    if sig not in dispatcher.overloads:
+        dispatcher.compile(sig)
+    return dispatcher.overloads[sig].entry_point
