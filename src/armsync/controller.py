@@ -47,6 +47,13 @@ class NonFiniteCommand(RuntimeError):
     """The laws produced a non-finite torque; it is never sent (the message has the state)."""
 
 
+def _on_elements(fn: Any, records: int) -> Any:
+    """``fn`` called with the elements of its first ``records`` one-element record arrays."""
+    def call(*args: Any) -> Any:
+        return fn(*(a[0] for a in args[:records]), *args[records:])
+    return call
+
+
 class SyncController:
     """Virtual manipulator and follower law with their state, for a real control loop.
 
@@ -82,17 +89,14 @@ class SyncController:
             self._c_m, self._c = lead.coeffs, fol.coeffs  # type: ignore[attr-defined]
             self._step_fn: Any = planar2.controller_step
             self._command_fn: Any = planar2.command
-            self._records: Any = lambda: (self.params, self.state, self.watch)
-        else:
-            step, command = numpy_controller_step, numpy_command
-            if self.backend == "fused":
-                from armsync.fast import pose
+        elif self.backend == "fused":
+            from armsync.fast import pose
 
-                _, step, command = make_follower_side(arm_kinematics, arm_dynamics,
-                                                      pose.controller_step)
-                step = pose.controller_step
-            self._step_fn, self._command_fn = step, command
-            self._records = lambda: (self.params[0], self.state[0], self.watch[0])
+            self._step_fn = _on_elements(pose.controller_step, 2)
+            self._command_fn = pose.command
+        else:
+            self._step_fn = _on_elements(numpy_controller_step, 2)
+            self._command_fn = _on_elements(numpy_command, 3)
         self.reset()
 
     # -- state -----------------------------------------------------------------------
@@ -155,10 +159,10 @@ class SyncController:
         safety = self.scenario.safety
         present = q_m is not None
         qm = self._zero if q_m is None else np.asarray(q_m, dtype=float)
-        P, S, W = self._records()
         code, entered = self._command_fn(
-            P, S, W, t, self._c_m, self._c, qm, present, np.asarray(q, dtype=float),
-            np.asarray(dq, dtype=float), self._zero if dx_m is None else dx_m,
+            self.params, self.state, self.watch, t, self._c_m, self._c, qm, present,
+            np.asarray(q, dtype=float), np.asarray(dq, dtype=float),
+            self._zero if dx_m is None else dx_m,
             safety.leader_timeout_s, safety.stop_damping, self._D)
         if entered:
             self.events.append({"t_s": t, "event": "safe-mode",
@@ -189,8 +193,7 @@ class SyncController:
         ``dx_m`` (the true leader velocity) is read only by the ``oracle-ff`` law, which
         exists for simulation diagnosis. Returns the torque view :attr:`last` ``["tau"]``.
         """
-        P, S, _ = self._records()
-        self._step_fn(P, S, t, self._c_m, self._c, np.asarray(q_m, dtype=float),
+        self._step_fn(self.params, self.state, t, self._c_m, self._c, np.asarray(q_m, dtype=float),
                       np.asarray(q, dtype=float), np.asarray(dq, dtype=float),
                       self._zero if dx_m is None else dx_m, self._D)
         return self._tau

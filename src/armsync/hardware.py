@@ -1,21 +1,18 @@
-"""What real hardware puts between the arms and the controllers: plants, sensors, actuators.
+"""Settings of what real hardware puts between the arms and the controllers.
 
-Settings are frozen dataclasses (scenario tables ``[plant]``, ``[sensors]``,
-``[actuators]``); the runtime objects (:class:`JointSensor`, :class:`Actuator`) hold
-their own state and random stream, seeded from the scenario.
+Frozen dataclasses for the scenario tables ``[plant]``, ``[sensors]``, ``[actuators]``
+and ``[safety]``. The models themselves are pure functions of :mod:`armsync.control`
+(:mod:`~armsync.control.sensors`, :mod:`~armsync.control.actuators`,
+:mod:`~armsync.control.safety`), run by the realistic engine.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-
-from armsync.models.base import Array
-from armsync.numeric import all_finite
 
 PlantBackend = Literal["ode", "mujoco"]
 VelocitySource = Literal["ideal", "difference"]
@@ -134,87 +131,6 @@ class ActuatorSettings:
         """No limit configured."""
         return not (np.any(np.asarray(self.torque_limit, dtype=float) > 0)
                     or np.any(np.asarray(self.torque_rate_limit, dtype=float) > 0))
-
-
-class JointSensor:
-    """Encoders (+ velocity estimate) of one arm: quantize, add noise, drop, delay."""
-
-    def __init__(self, settings: SensorSettings, n: int, rng: np.random.Generator) -> None:
-        self.s = settings
-        self.rng = rng
-        self.n = n
-        self.step = 2.0 * math.pi / settings.counts_per_rev if settings.counts_per_rev else 0.0
-        self.buffer: deque[tuple[float, Array, Array]] = deque()
-        self.latest: tuple[float, Array, Array] | None = None
-        self.samples = 0
-        self.dropped = 0
-        self._last_raw: tuple[float, Array] | None = None
-        self._dq_filt = np.zeros(n)
-
-    def quantize(self, q: Array) -> Array:
-        """Encoder reading: the nearest multiple of ``2 pi / counts_per_rev``."""
-        return np.round(q / self.step) * self.step if self.step else q.copy()
-
-    def sample(self, t: float, q: Array, dq: Array) -> None:
-        """Take the sample of the true ``(q, dq)`` at ``t`` (it arrives ``delay_s`` later)."""
-        self.samples += 1
-        q_meas = self.quantize(q)
-        if self.s.noise_std:
-            q_meas = q_meas + self.rng.normal(0.0, self.s.noise_std, self.n)
-        if self.s.drop_probability and self.rng.random() < self.s.drop_probability:
-            self.dropped += 1
-            return
-        if self.s.velocity == "ideal":
-            dq_meas = dq.copy()
-        elif self._last_raw is None:  # first sample: no difference yet, start at rest
-            self._last_raw = (t, q_meas)
-            dq_meas = self._dq_filt.copy()
-        else:
-            h = t - self._last_raw[0]
-            dq_raw = (q_meas - self._last_raw[1]) / h  # backward difference
-            self._last_raw = (t, q_meas)
-            fc = self.s.velocity_filter_hz
-            alpha = 1.0 - math.exp(-2.0 * math.pi * fc * h) if fc > 0 else 1.0
-            self._dq_filt = self._dq_filt + alpha * (dq_raw - self._dq_filt)  # 1st-order LP
-            dq_meas = self._dq_filt.copy()
-        self.buffer.append((t, q_meas, dq_meas))
-
-    def read(self, t: float) -> tuple[Array, Array] | None:
-        """The newest sample that has arrived by ``t`` (``None`` before the first)."""
-        while self.buffer and self.buffer[0][0] + self.s.delay_s <= t + 1e-12:
-            self.latest = self.buffer.popleft()
-        return None if self.latest is None else (self.latest[1], self.latest[2])
-
-    @property
-    def latest_time(self) -> float | None:
-        """Sampling time of the sample :meth:`read` returned last."""
-        return None if self.latest is None else self.latest[0]
-
-
-class Actuator:
-    """Saturation and rate limit of one arm's drives; counts saturated updates."""
-
-    def __init__(self, settings: ActuatorSettings, n: int) -> None:
-        lim = np.broadcast_to(np.asarray(settings.torque_limit, dtype=float), (n,))
-        rate = np.broadcast_to(np.asarray(settings.torque_rate_limit, dtype=float), (n,))
-        self.limit = np.where(lim > 0, lim, np.inf)
-        self.rate = np.where(rate > 0, rate, np.inf)
-        self.prev: Array | None = None
-        self.updates = 0
-        self.saturated = 0
-
-    def apply(self, tau_cmd: Array, h: float) -> Array:
-        """Torque the plant receives for the command ``tau_cmd`` held over ``h`` seconds."""
-        tau = tau_cmd.copy()
-        if self.prev is not None:
-            step = self.rate * h
-            tau = self.prev + np.clip(tau - self.prev, -step, step)
-        tau = np.clip(tau, -self.limit, self.limit)
-        self.updates += 1
-        if float(np.max(np.abs(tau - tau_cmd))) > 1e-12 or not all_finite(tau):
-            self.saturated += 1  # (np.allclose with rtol 0 and atol 1e-12, 10x cheaper)
-        self.prev = tau
-        return tau
 
 
 @dataclass(frozen=True)

@@ -14,8 +14,17 @@ from typing import Any
 
 import numba
 import numpy as np
+from numba.extending import register_jitable
 
-from armsync.control.sync import advance_virtual, store_virtual, sync_law
+from armsync.control.safety import all_finite, safe_stop_torque, watchdog
+from armsync.control.sync import (
+    LAW_RAN,
+    NON_FINITE,
+    SAFE_STOP,
+    advance_virtual,
+    store_virtual,
+    sync_law,
+)
 from armsync.linalg import mv, put
 from armsync.models.base import Array
 from armsync.models.pose import pose_jacobian, pose_of, pose_terms
@@ -30,9 +39,9 @@ def virtual_position(s, t, out):  # noqa: ANN001, ANN201
     put(out, advance_virtual(s, t)[0])
 
 
-@jit
-def terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, C, F, g, dq, dx_m,  # noqa: ANN001, ANN201, E501
-               D):
+@register_jitable
+def _terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, C, F, g, dq, dx_m,  # noqa: ANN001, ANN202, E501
+                D):
     """One controller sample from Pinocchio's frame and joint-space terms.
 
     ``P``, ``s`` are the follower and state records (elements, written through);
@@ -62,6 +71,36 @@ def terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, C, F, g, 
     put(D[9], sv)
 
 
+@jit
+def terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, C, F, g, dq, dx_m,  # noqa: ANN001, ANN201, E501
+               D):
+    """:func:`_terms_step` for record elements (the loops of the simulator)."""
+    _terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, C, F, g, dq, dx_m, D)
+
+
+@jit
+def command_begin(S, W, t, q_m, present, timeout, q_v_out):  # noqa: ANN001, ANN201
+    """The watchdog takes the leader sample; ``q_v(t)`` into ``q_v_out``.
+
+    Returns ``(run_law, entered_safe_mode)``.
+    """
+    run, entered = watchdog(W[0], t, q_m, present, timeout)
+    put(q_v_out, advance_virtual(S[0], t)[0])
+    return run, entered
+
+
+@jit
+def command_end(PF, S, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, armature, C, F, g,  # noqa: ANN001, ANN201, E501
+                dq, dx_m, D):
+    """:func:`_terms_step` with the armature added to ``M``; whether the torque is finite."""
+    Mq = M.copy()
+    for i in range(len(armature)):
+        Mq[i, i] += armature[i]
+    _terms_step(PF[0], S[0], t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, Mq, C, F, g, dq,
+                dx_m, D)
+    return all_finite(D[0])
+
+
 def controller_step(P: Any, s: Any, t: float, lead: Any, fol: Any, q_m: Array, q: Array,
                     dq: Array, dx_m: Array, D: Array) -> None:
     """The controller sample of :func:`armsync.control.sync.make_follower_side`'s form.
@@ -76,3 +115,24 @@ def controller_step(P: Any, s: Any, t: float, lead: Any, fol: Any, q_m: Array, q
     terms_step(P, s, t, lead.reference_rotation, fol.reference_rotation,
                lead.raw_placement(q_m), H_v, J6_v, H, J6, dJ6, M, C,
                fol.friction_matrix(q), g, dq, dx_m, D)
+
+
+def command(P: Any, S: Any, W: Any, t: float, lead: Any, fol: Any, q_m: Array, present: bool,
+            q: Array, dq: Array, dx_m: Array, timeout: float, damping: float, D: Array
+            ) -> tuple[int, bool]:
+    """``command`` of :func:`armsync.control.sync.make_follower_side` for 6-DOF pose arms.
+
+    ``P``, ``S``, ``W`` are one-element record arrays. Two compiled calls around the
+    fewest Pinocchio calls: the watchdog and ``q_v(t)``, then the laws and the check.
+    """
+    q_v = np.empty(len(q))
+    run, entered = command_begin(S, W, t, q_m, present, timeout, q_v)
+    if not run:
+        put(D[0], safe_stop_torque(fol.gravity(q), dq, damping))
+        return SAFE_STOP, entered
+    H_v, J6_v = lead.raw_placement_jacobian(q_v)
+    H, J6, dJ6, M, C, g = fol.raw_terms(q, dq)
+    ok = command_end(P, S, t, lead.reference_rotation, fol.reference_rotation,
+                     lead.raw_placement(W[0]["last_qm"]), H_v, J6_v, H, J6, dJ6, M,
+                     fol.armature_vector, C, fol.friction_matrix(q), g, dq, dx_m, D)
+    return (LAW_RAN if ok else NON_FINITE), entered
