@@ -51,7 +51,18 @@ def test_virtual_error_equals_its_linear_prediction(paper: Scenario,
     """(11)-(12) with the leader's linear tracking error: e_v from gains and path alone."""
     r = paper_continuous
     assert np.max(np.abs(r["e_v"] - predict_virtual_error(paper, r.t))) < CONTINUOUS_ATOL
-    assert np.allclose(r["e_v"], r["x_v"] - r["x_m"], atol=0, rtol=0)
+
+
+
+def test_recorded_positions_are_the_kinematics_of_the_recorded_joints(
+        paper: Scenario, paper_continuous: Result) -> None:
+    """Every engine records x_m, x_v, x from the laws: they must be d(q) of q_m, q_v, q."""
+    r = paper_continuous
+    for x_name, q_name, arm in (("x_m", "q_m", paper.leader), ("x_v", "q_v", paper.leader),
+                                ("x", "q", paper.follower)):
+        fk = np.array([arm.fk(q) for q in r[q_name][::50]])
+        assert np.max(np.abs(fk - r[x_name][::50])) < 1e-14, x_name
+    assert np.max(np.abs(r["e_v"] - (r["x_v"] - r["x_m"]))) < 1e-15
 
 
 def test_virtual_error_stays_inside_the_derived_bound(paper: Scenario,

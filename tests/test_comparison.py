@@ -57,8 +57,26 @@ def test_finite_difference_within_half_a_sample_of_acceleration() -> None:
     assert sine_run("finite-difference") <= 0.5 * H * 3 * SINE * 1.5
 
 
-def test_oracle_is_exact() -> None:
-    assert sine_run("oracle") == 0.0
+def test_oracle_acceleration_is_first_order_in_the_sample_period() -> None:
+    """The oracle's a_ref, the backward difference of the true velocity, lags by h / 2."""
+    arm = Planar2()
+    q0 = np.array([0.3, 1.5])
+    ts = np.arange(0, 5.0, H)
+    est = Estimator("oracle", OMEGA, arm.fk(q0))
+    a_err, a_true_all = [], []
+    for t in ts:
+        q = q0 + 0.3 * np.sin(SINE * t)
+        dq = 0.3 * SINE * np.cos(SINE * t) * np.ones(2)
+        ddq = -0.3 * SINE**2 * np.sin(SINE * t) * np.ones(2)
+        a_true = arm.jacobian(q) @ ddq + arm.jacobian_dot(q, dq) @ dq
+        _, _, a = est.update(float(t), arm.fk(q), arm.jacobian(q) @ dq)
+        a_true_all.append(a_true)
+        a_err.append(a - a_true)
+    a_true_all, a_err = np.array(a_true_all), np.array(a_err)
+    jerk = np.max(np.abs(np.diff(a_true_all, axis=0))) / H
+    # the first sample has no difference yet (a = 0); afterwards |a - a_true| <= h/2 |jerk|
+    assert np.max(np.abs(a_err[1:])) <= 0.5 * H * jerk * 1.01
+    assert np.max(np.abs(a_err[1:])) >= 0.25 * H * jerk  # and it is a real lag, not exact
 
 
 def test_estimator_rejects_the_virtual_manipulator_name() -> None:

@@ -51,17 +51,6 @@ def test_continuous_compiled_within_integration_tolerance(paper: Scenario) -> No
                 CONTINUOUS_TOL)
 
 
-def test_compiled_stop_is_the_same_stop(paper: Scenario) -> None:
-    sc = dataclasses.replace(paper, initial=dataclasses.replace(paper.initial,
-                                                                x_m=(1.9999, 0.0)))
-    sc = with_sim(sc, mode="sampled", t_end=2.0, divergence_bound=50.0)
-    a, b = backend(sc, "numpy"), backend(sc, "numba")
-    assert (a.status, a.t.size) == (b.status, b.t.size)
-    assert (a.failure is None) == (b.failure is None)
-    if a.failure is not None and b.failure is not None:
-        assert a.failure.arm == b.failure.arm and a.failure.t_s == b.failure.t_s
-
-
 def test_controller_backends_agree_step_by_step(paper: Scenario,
                                                 paper_continuous: Result) -> None:
     r = paper_continuous

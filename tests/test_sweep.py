@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -31,12 +32,14 @@ count = 2
 "sensors.noise_std" = {dist = "loguniform", low = 1e-6, high = 1e-4}
 '''
 
-#: Points slow enough (hardware loop, ~1 s each) for a kill to land mid-sweep.
+#: Points slow enough for a kill to land mid-sweep: the realistic loop run by the numpy
+#: backend (~0.6 s a point here, against the 50 ms polling period of the test).
 SLOW = '''name = "slow"
 base = "paper"
 seed = 3
 [overrides]
 "simulation.mode" = "sampled"
+"simulation.backend" = "numpy"
 "simulation.t_end" = 2.5
 "sensors.noise_std" = 1e-5
 [grid]
@@ -116,8 +119,14 @@ def test_killed_sweep_resumes_without_rerunning_finished_points(tmp_path: Path) 
     while time.time() < deadline and len(list((out / "points").glob("*.json"))
                                          if (out / "points").exists() else []) < 2:
         time.sleep(0.05)
+    seen = time.perf_counter()
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
+    latency = time.perf_counter() - seen + 0.05  # the polling period bounds the rest
+    # the kill lands mid-sweep when it comes sooner than a point takes: say so, not assume
+    shortest = min(json.loads(f.read_text())["wall_time_s"]
+                   for f in (ref / "points").glob("*.json"))
+    assert latency < shortest, f"the kill took {latency:.3f} s, a point {shortest:.3f} s"
     done = {f.name: f.read_bytes() for f in (out / "points").glob("*.json")}
     assert 2 <= len(done) < 6 and not (out / "results.parquet").exists()
     assert not list((out / "points").glob(".*.tmp"))  # atomic: no partial files left

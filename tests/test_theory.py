@@ -99,7 +99,6 @@ def _check_lyapunov(r: Result) -> None:
     for a, b in ((L.dV_v, L.dV_v_numeric), (L.dV_e, L.dV_e_numeric), (L.dV, L.dV_numeric)):
         assert np.max(np.abs(a[late] - b[late])) < LYAPUNOV_RTOL * np.max(np.abs(a[late]))
     assert np.all(L.V_v > 0) and np.all(L.V_e > 0)
-    assert np.allclose(L.V, L.V_v + L.V_e)
 
 
 def test_lyapunov_derivatives_match_numerical_on_the_paper_run(

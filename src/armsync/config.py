@@ -42,7 +42,7 @@ SOURCES = ("virtual-manipulator", "oracle", "finite-difference", "dirty-derivati
 Backend = Literal["auto", "numba", "fused", "numpy"]
 FrictionModel = Literal["model", "zero"]
 FollowerLaw = Literal["paper", "virtual-ff", "oracle-ff"]
-#: The follower laws: the paper's (28), and two named feed-forward options (issue 3).
+#: The follower laws: the paper's Eq. 28, and two named feed-forward options (issue 3).
 FOLLOWER_LAWS: tuple[FollowerLaw, ...] = ("paper", "virtual-ff", "oracle-ff")
 
 

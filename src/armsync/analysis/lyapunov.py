@@ -72,7 +72,7 @@ def lyapunov_along(result: Result) -> LyapunovSeries:
             - 0.5 * _quad(L1, z, e_v) - np.sum((e_v + 0.5 * z) * dx_m, 1))  # (14)
     v_ff = (np.zeros_like(dx_m) if fc.law == "paper" else dx_v if fc.law == "virtual-ff"
             else dx_m)
-    dy_v = dx_v - e @ fc.Lambda.T  # (22)
+    dy_v = result["dx"] - s  # the reference velocity, from the recorded s of Eq. 26
     V_e = np.empty(t.size)
     dV_e = np.empty(t.size)
     for k in range(t.size):

@@ -52,7 +52,7 @@ def virtual_law(x_v: Array, J_v: Array, x_m: Array, z: Array, L1: Array, L2: Arr
     if dls_threshold > 0.0:
         dq_v = mv(dls_inverse(J_v, dls_threshold), dx_v)  # (10), damped near singularities
     else:
-        dq_v = solve(J_v, dx_v)  # (10)
+        dq_v = solve(J_v, dx_v)  # (10), i.e. J_m(q_v) dq_v = dx_v of (6)
     dz = fresh(e_v)  # (11)
     return dq_v, dz, dx_v, e_v
 

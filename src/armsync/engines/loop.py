@@ -94,8 +94,8 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
         dy = np.empty(6 * n)
         put(dy[0:n], dq_m)
         put(dy[n:2 * n], plant_accel(c_pm, q_m, dq_m, tau_m))  # (1)
-        put(dy[2 * n:3 * n], out[1])  # (10)
-        put(dy[3 * n:4 * n], out[2])  # (11)
+        put(dy[2 * n:3 * n], out[1])  # dq_v
+        put(dy[3 * n:4 * n], out[2])  # dz
         put(dy[4 * n:5 * n], dq)
         put(dy[5 * n:6 * n], plant_accel(c_p, q, dq, out[0]))  # (1)
         return dy
