@@ -10,7 +10,7 @@ import pytest
 from matplotlib.colors import to_rgb
 from PIL import Image
 
-import armsync.animate as anim
+import armsync.animate_scene as anim
 from armsync.animate import animate, frame_count, frame_times
 from armsync.models import Planar2
 from armsync.models.pinocchio_arm import PinocchioArm
