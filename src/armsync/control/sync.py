@@ -53,6 +53,22 @@ def sync_law(P: Any, q_v: Array, z: Array, x_m: Array, x_v: Array, J_v: Array, x
 
 
 @register_jitable
+def write_diagnostics(D: Array, tau: Array, x_m: Array, x_v: Array, dx_v: Array, e_v: Array,
+                      z: Array, x: Array, dx: Array, e: Array, s: Array) -> None:
+    """One sample's :data:`DIAGNOSTICS` into the rows of ``D``, in that order."""
+    put(D[0], tau)
+    put(D[1], x_m)
+    put(D[2], x_v)
+    put(D[3], dx_v)
+    put(D[4], e_v)
+    put(D[5], z)
+    put(D[6], x)
+    put(D[7], dx)
+    put(D[8], e)
+    put(D[9], s)
+
+
+@register_jitable
 def advance_virtual(S: Any, t: float) -> tuple[Array, Array]:
     """``(q_v, z)`` at ``t``: forward Euler of (10)-(11) from the last sample, if any."""
     if S["started"]:
@@ -115,12 +131,8 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
         q_v, z = advance_virtual(S, t)
         out = follower_side(P, c_m, c, q_m, q_v, z, q, dq, dx_m)
         store_virtual(S, t, q_v, z, out[1], out[2])
-        put(D[0], out[0])
-        for i in range(3, 7):  # x_m, x_v, dx_v, e_v
-            put(D[i - 2], out[i])
-        put(D[5], z)
-        for i in range(7, 11):  # x, dx, e, s
-            put(D[i - 1], out[i])
+        write_diagnostics(D, out[0], out[3], out[4], out[5], out[6], z, out[7], out[8],
+                          out[9], out[10])
 
     step = controller_step if step_override is None else step_override
 

@@ -24,6 +24,7 @@ from armsync.control.sync import (
     advance_virtual,
     store_virtual,
     sync_law,
+    write_diagnostics,
 )
 from armsync.linalg import mv, put
 from armsync.models.base import Array
@@ -59,16 +60,7 @@ def _terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, C, F, g,
     tau, dq_v, dz, dx_v, e_v, e, sv = sync_law(P, q_v, z, x_m, x_v, J_v, x, dx, J, M_x, C_x,
                                                F_x, g_x, dx_m)
     store_virtual(s, t, q_v, z, dq_v, dz)
-    put(D[0], tau)
-    put(D[1], x_m)
-    put(D[2], x_v)
-    put(D[3], dx_v)
-    put(D[4], e_v)
-    put(D[5], z)
-    put(D[6], x)
-    put(D[7], dx)
-    put(D[8], e)
-    put(D[9], sv)
+    write_diagnostics(D, tau, x_m, x_v, dx_v, e_v, z, x, dx, e, sv)
 
 
 @jit
