@@ -109,7 +109,14 @@ def arm_kinematics(arm: ArmModel, q: Array) -> tuple[Array, Array]:
 
 
 def arm_dynamics(arm: ArmModel, q: Array, dq: Array) -> tuple[Array, ...]:
-    """``(x, J, dJ, M, C, F, g)`` of any model: the ``dynamics`` term function."""
+    """``(x, J, dJ, M, C, F, g)`` of any model: the ``dynamics`` term function.
+
+    A model with a ``terms(q, dq)`` method (one pass of its library) is asked for all of
+    them at once.
+    """
+    terms = getattr(arm, "terms", None)
+    if terms is not None:
+        return terms(q, dq)  # type: ignore[no-any-return]
     return (arm.fk(q), arm.jacobian(q), arm.jacobian_dot(q, dq), arm.mass_matrix(q),
             arm.coriolis_matrix(q, dq), arm.friction_matrix(q), arm.gravity(q))
 
