@@ -108,6 +108,11 @@ def targets() -> list[tuple[str, str, str, str]]:
     from armsync.hardware import PlantSettings
 
     rows = []
+    for name, before, target in (("paper", "2.49 us", "<= 2.5 us"),
+                                 ("ur5-to-ur10", "19.5 us", "<= 10 us")):
+        med, p99, backend = step_times(name, True)  # first: before the heavy runs below
+        rows.append((f"{name} SyncController.step() median ({backend})", before, target,
+                     f"{med:.2f} us (p99 {p99:.2f})"))
     paper = armsync.load_scenario("paper")
     sampled = _replace(paper, mode="sampled")
     t_samp = wall(lambda: armsync.simulate(sampled))
@@ -127,11 +132,6 @@ def targets() -> list[tuple[str, str, str, str]]:
     b_samp = _once(baseline_numpy.sampled)
     rows.append(("paper sampled vs the numpy + scipy baseline", "229x", ">= 200x",
                  f"{b_samp / t_samp:.0f}x ({b_samp:.2f} s / {t_samp:.3f} s)"))
-    for name, before, target in (("paper", "2.49 us", "<= 2.5 us"),
-                                 ("ur5-to-ur10", "19.5 us", "<= 10 us")):
-        med, p99, backend = step_times(name, True)
-        rows.append((f"{name} SyncController.step() median ({backend})", before, target,
-                     f"{med:.2f} us (p99 {p99:.2f})"))
     warm = min(in_fresh_process("ur5-to-ur10", None) for _ in range(2))
     with tempfile.TemporaryDirectory() as cache:
         cold = in_fresh_process("ur5-to-ur10", cache)

@@ -25,7 +25,13 @@ from armsync.control.sync import make_follower_side
 from armsync.engines.state import check_block, split_state, write_signals
 from armsync.integrate import make_rk4
 from armsync.linalg import fresh, mv, put
-from armsync.models.base import Array, arm_dynamics, arm_kinematics, arm_singularity
+from armsync.models.base import (
+    Array,
+    arm_dynamics,
+    arm_joint_dynamics,
+    arm_kinematics,
+    arm_singularity,
+)
 from armsync.opspace import forward_dynamics, joint_torque, opspace_from_joint
 from armsync.path import line_point, trapezoid_arc
 
@@ -45,11 +51,12 @@ class Loop(NamedTuple):
 
 
 def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
-              singularity: Callable[..., Any],
+              joint_dynamics: Callable[..., Any], singularity: Callable[..., Any],
               controller_step: Callable[..., Any] | None = None) -> Loop:
     """The closed loop for arms whose terms come from these functions.
 
     ``kinematics(c, q) -> (x, J)``, ``dynamics(c, q, dq) -> (x, J, dJ, M, C, F, g)``,
+    ``joint_dynamics(c, q, dq) -> (M, C, F, g)`` (the plants'),
     ``singularity(c, q) -> float``; ``c`` is an arm's parameter (a coefficient array
     when compiled, a model object in the numpy path). ``A = (c_m, c, c_pm, c_p)``
     holds the leader's and follower's model as the laws know them and as the plants
@@ -78,7 +85,7 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
     @register_jitable
     def plant_accel(c: Any, q: Array, dq: Array, tau: Array) -> Array:
         """The plant, Eq. (1): joint accelerations under the torque ``tau``."""
-        _, _, _, M, C, F, g = dynamics(c, q, dq)
+        M, C, F, g = joint_dynamics(c, q, dq)
         return forward_dynamics(M, C, F, g, dq, tau)  # (1)
 
     plant_rk4 = make_rk4(plant_accel)
@@ -153,7 +160,7 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
 
 
 #: The loop of the numpy path: any ArmModel objects as the arms' parameters.
-NUMPY_LOOP = make_loop(arm_kinematics, arm_dynamics, arm_singularity)
+NUMPY_LOOP = make_loop(arm_kinematics, arm_dynamics, arm_joint_dynamics, arm_singularity)
 
 
 def python_loop(backend: str) -> Loop:
@@ -162,4 +169,5 @@ def python_loop(backend: str) -> Loop:
         return NUMPY_LOOP
     from armsync.fast import pose
 
-    return make_loop(arm_kinematics, arm_dynamics, arm_singularity, pose.controller_step)
+    return make_loop(arm_kinematics, arm_dynamics, arm_joint_dynamics, arm_singularity,
+                     pose.controller_step)

@@ -20,7 +20,7 @@ from armsync.models import planar2 as P2
 
 jit = numba.njit(cache=True, nogil=True)
 
-_LOOP = make_loop(P2.kinematics, P2.terms, P2.singularity_measure)
+_LOOP = make_loop(P2.kinematics, P2.terms, P2.joint_terms, P2.singularity_measure)
 _rhs, _signals_at, _sampled = _LOOP.rhs, _LOOP.signals_at, _LOOP.sampled_loop
 _step, _command, _rk4 = _LOOP.controller_step, _LOOP.command, _LOOP.plant_rk4
 

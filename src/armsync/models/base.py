@@ -116,9 +116,14 @@ def arm_dynamics(arm: ArmModel, q: Array, dq: Array) -> tuple[Array, ...]:
     """
     terms = getattr(arm, "terms", None)
     if terms is not None:
-        return terms(q, dq)  # type: ignore[no-any-return]
+        return terms(q, dq)
     return (arm.fk(q), arm.jacobian(q), arm.jacobian_dot(q, dq), arm.mass_matrix(q),
             arm.coriolis_matrix(q, dq), arm.friction_matrix(q), arm.gravity(q))
+
+
+def arm_joint_dynamics(arm: ArmModel, q: Array, dq: Array) -> tuple[Array, ...]:
+    """``(M, C, F, g)`` of any model: what its plant, Eq. (1), needs (no kinematics)."""
+    return arm.mass_matrix(q), arm.coriolis_matrix(q, dq), arm.friction_matrix(q), arm.gravity(q)
 
 
 def arm_singularity(arm: ArmModel, q: Array) -> float:

@@ -108,6 +108,12 @@ def terms(c: Array, q: Array, dq: Array) -> tuple[Array, Array, Array, Array, Ar
 
 
 @register_jitable
+def joint_terms(c: Array, q: Array, dq: Array) -> tuple[Array, Array, Array, Array]:
+    """``(M, C, F, g)`` at ``(q, dq)``: what the plant, Eq. (1), needs."""
+    return mass_matrix(c, q), coriolis_matrix(c, q, dq), friction_matrix(c), gravity(c, q)
+
+
+@register_jitable
 def singularity_measure(c: Array, q: Array) -> float:
     """``|sin q2|``: zero when the arm is stretched out or folded back."""
     return abs(math.sin(q[1]))
