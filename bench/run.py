@@ -1,5 +1,7 @@
 """armsync benchmark: two tables. Run: ``./dev python bench/run.py`` (nothing is asserted).
 
+``--targets`` prints the first table only.
+
 First the targets of issue 14 (realistic and MuJoCo runs against the ideal loop and a bare
 ``mj_step`` loop, the paper run against the numpy + scipy baseline, control-step times,
 a 6-DOF run in a second process, a batch of runs on the cores), each measured side by side
@@ -150,6 +152,16 @@ def targets() -> list[tuple[str, str, str, str]]:
 
 
 def main() -> None:
+    goal = targets()  # first, in a fresh process: what a user's control process sees
+    w = [max(len(r[i]) for r in goal) for i in range(4)]
+    heads = ("target of issue 14", "before", "target", "now")
+    print("  ".join(f"{h:{w[i]}s}" for i, h in enumerate(heads)))
+    print("-" * (sum(w) + 6))
+    for r in goal:
+        print("  ".join(f"{c:{w[i]}s}" for i, c in enumerate(r)))
+    print(flush=True)
+    if "--targets" in sys.argv:
+        return
     paper = armsync.load_scenario("paper")
     sampled = dataclasses.replace(paper, simulation=dataclasses.replace(paper.simulation,
                                                                         mode="sampled"))
@@ -212,14 +224,6 @@ def main() -> None:
         t_both = _once(lambda: animate(out, fps=25, speed=2))
         rows.append((f"armsync animate, paper, {n} frames: GIF / GIF + MP4",
                      f"{t_gif:.2f} s / {t_both:.2f} s"))
-    goal = targets()
-    w = [max(len(r[i]) for r in goal) for i in range(4)]
-    heads = ("target of issue 14", "before", "target", "now")
-    print("  ".join(f"{h:{w[i]}s}" for i, h in enumerate(heads)))
-    print("-" * (sum(w) + 6))
-    for r in goal:
-        print("  ".join(f"{c:{w[i]}s}" for i, c in enumerate(r)))
-    print()
     width = max(len(r[0]) for r in rows)
     print(f"{'measurement':{width}s}  value")
     print("-" * (width + 20))
