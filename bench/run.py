@@ -203,15 +203,6 @@ def main() -> None:
     res = armsync.simulate(sampled)
     gap = float(np.max(np.abs(ref[:, 8:10] - res["q"])))
     rows.append(("baseline vs armsync, sampled follower q (max abs diff)", f"{gap:.1e} rad"))
-    workers = os.cpu_count() or 1
-    ks = list(np.linspace(0.5, 5.0, BATCH))
-    with ProcessPoolExecutor(workers) as pool:
-        list(pool.map(_variant, ks[:workers]))  # warm the workers (imports, compile cache)
-        t0 = time.perf_counter()
-        list(pool.map(_variant, ks))
-        dt = time.perf_counter() - t0
-    rows.append((f"batch of {BATCH} sampled paper variants, {workers} processes",
-                 f"{BATCH / dt:.1f} sims/s"))
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "paper"
         res_full = armsync.simulate(armsync.load_scenario("paper"))

@@ -25,8 +25,8 @@ from tests.conftest import with_sim
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "armsync"
 EQUATIONS = Path(__file__).resolve().parents[1] / "docs" / "equations.md"
-#: Lines a source file may have ("about 400").
-MAX_LINES = 410
+#: Lines a source file may have.
+MAX_LINES = 400
 #: The laws whose tags must appear in exactly one file.
 LAW_TAGS = ("8", "10", "11", "19", "21", "22", "24", "26", "28")
 #: Same source, compiled or not: the differences are round-off of a different order of
@@ -136,7 +136,7 @@ def test_models_and_control_import_nothing_above_them() -> None:
             assert not [t for t in targets if t.startswith(above)], (m, targets)
 
 
-def test_no_source_file_is_much_over_400_lines() -> None:
+def test_no_source_file_is_over_400_lines() -> None:
     sizes = {str(p.relative_to(SRC)): len(p.read_text().splitlines()) for p in SRC.rglob("*.py")}
     assert {k: v for k, v in sizes.items() if v > MAX_LINES} == {}
 

@@ -154,13 +154,7 @@ def _sub(a, b):  # noqa: ANN001, ANN202
 
 @overload(neg)
 def _neg(a):  # noqa: ANN001, ANN202
-    s = _shape(a)
-    if s is None:
-        return lambda a: -a
-    if len(s) == 1:
-        return _compile(f"def impl(a):\n    return {_vec_src([f'-a[{i}]' for i in range(s[0])])}\n")
-    rows = [_vec_src([f"-{_at('a', a, i, j)}" for j in range(s[1])]) for i in range(s[0])]
-    return _compile(f"def impl(a):\n    return {_vec_src(rows)}\n")
+    return lambda a: scale(-1.0, a)  # exact: a product by -1 is a sign flip
 
 
 @overload(scale)
@@ -343,12 +337,7 @@ def _solve(A, b):  # noqa: ANN001, ANN202
 
 @overload(sigma_min)
 def _sigma_min(A):  # noqa: ANN001, ANN202
-    s = _shape(A)
-    if s is None:
-        return lambda A: np.linalg.svd(np.ascontiguousarray(A))[1][-1]
-    src = ("def impl(A):\n" + _to_array_src("A", A, s)
-           + "    return np.linalg.svd(A_)[1][-1]\n")
-    return _compile(src)
+    return lambda A: singular_values(A)[-1]
 
 
 @overload(fresh)
