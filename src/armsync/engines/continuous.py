@@ -16,7 +16,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from armsync.config import Scenario
-from armsync.engines.loop import NUMPY_LOOP
+from armsync.engines.loop import python_loop
 from armsync.engines.params import LoopArgs, loop_args
 from armsync.engines.state import arms, initial_state, rows_to_signals, sample_times, worst_arm
 from armsync.models.base import ArmModel, Array
@@ -50,7 +50,7 @@ def _kernels(a: LoopArgs) -> tuple[Any, Any]:
 
         return (lambda t, y, ph: planar2.rhs(t, y, ph, a.PL, a.PF, a.c_m, a.c, a.c_pm, a.c_p),
                 lambda t, y, row: planar2.signals_at(t, y, a.PL, a.PF, a.c_m, a.c, row))
-    L = NUMPY_LOOP
+    L = python_loop(a.backend)
     return (lambda t, y, ph: L.rhs(t, y, ph, a.PL[0], a.PF[0], a.c_m, a.c, a.c_pm, a.c_p),
             lambda t, y, row: L.signals_at(t, y, a.PL[0], a.PF[0], a.c_m, a.c, row))
 

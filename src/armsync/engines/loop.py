@@ -164,10 +164,14 @@ NUMPY_LOOP = make_loop(arm_kinematics, arm_dynamics, arm_joint_dynamics, arm_sin
 
 
 def python_loop(backend: str) -> Loop:
-    """The Python-driven loop of a backend: :data:`NUMPY_LOOP`, or it with the fused step."""
+    """The Python-driven loop of a backend: :data:`NUMPY_LOOP`, or the fused 6-DOF one.
+
+    ``"fused"``: Pinocchio's terms in the fewest calls with compiled pose coordinates
+    (:mod:`armsync.fast.pose`), and the fused controller sample.
+    """
     if backend != "fused":
         return NUMPY_LOOP
     from armsync.fast import pose
 
-    return make_loop(arm_kinematics, arm_dynamics, arm_joint_dynamics, arm_singularity,
+    return make_loop(pose.kinematics, pose.dynamics, arm_joint_dynamics, arm_singularity,
                      pose.controller_step)

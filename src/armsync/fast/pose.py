@@ -128,3 +128,27 @@ def command(P: Any, S: Any, W: Any, t: float, lead: Any, fol: Any, q_m: Array, p
                      lead.raw_placement(W[0]["last_qm"]), H_v, J6_v, H, J6, dJ6, M,
                      fol.armature_vector, C, fol.friction_matrix(q), g, dq, dx_m, D)
     return (LAW_RAN if ok else NON_FINITE), entered
+
+
+@jit
+def _pose_terms(H, J6, dJ6, dq, R_ref):  # noqa: ANN001, ANN202
+    return pose_terms(H, J6, dJ6, dq, R_ref)
+
+
+@jit
+def _pose_kinematics(H, J6, R_ref):  # noqa: ANN001, ANN202
+    x = pose_of(H, R_ref)
+    return x, pose_jacobian(J6, x[3:], R_ref)
+
+
+def kinematics(arm: Any, q: Array) -> tuple[Array, Array]:
+    """``(x, J)`` of a pose arm: two Pinocchio calls, the pose coordinates compiled."""
+    H, J6 = arm.raw_placement_jacobian(q)
+    return _pose_kinematics(H, J6, arm.reference_rotation)
+
+
+def dynamics(arm: Any, q: Array, dq: Array) -> tuple[Array, ...]:
+    """``(x, J, dJ, M, C, F, g)`` of a pose arm: Pinocchio in one pass, the pose compiled."""
+    H, J6, dJ6, M, C, g = arm.raw_terms(q, dq)
+    x, J, dJ = _pose_terms(H, J6, dJ6, np.ascontiguousarray(dq), arm.reference_rotation)
+    return x, J, dJ, M + np.diag(arm.armature_vector), C, arm.friction_matrix(q), g
