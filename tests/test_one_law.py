@@ -19,7 +19,7 @@ import pytest
 
 import armsync
 from armsync.config import Scenario
-from armsync.engines.state import write_signals
+from armsync.engines.state import STATE_BLOCKS, write_signals
 from armsync.result import SIGNALS, Result
 from tests.conftest import with_sim
 
@@ -180,7 +180,7 @@ def test_compiled_and_numpy_paths_agree_on_every_builtin_scenario(name: str) -> 
         (rhs_a, _), (rhs_b, _) = (_kernels(loop_args(with_sim(sc, backend=b)))
                                   for b in (slow, fast))
         for k in range(0, ref.t.size, 97):
-            y = np.concatenate([ref[s][k] for s in ("q_m", "dq_m", "q_v", "z", "q", "dq")])
+            y = np.concatenate([ref[s][k] for s in STATE_BLOCKS])
             a, b = rhs_a(float(ref.t[k]), y, -1), rhs_b(float(ref.t[k]), y, -1)
             assert np.max(np.abs(a - b)) <= SAME_RTOL * max(1.0, float(np.max(np.abs(a))))
 

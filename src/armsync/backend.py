@@ -10,15 +10,6 @@ from armsync.errors import InputError
 Backend = Literal["auto", "numba", "fused", "numpy"]
 
 
-def numba_available() -> bool:
-    """Whether numba imports (the compiled backend is optional)."""
-    try:
-        import numba  # noqa: F401
-    except ImportError:  # pragma: no cover - numba is a dependency
-        return False
-    return True
-
-
 def _pose_pair(sc: Scenario) -> bool:
     arms = (sc.leader, sc.follower)
     return all(type(a).__name__ == "PinocchioArm" and getattr(a, "coordinates", "") == "pose-zyx"
@@ -30,7 +21,7 @@ def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused",
 
     ``"auto"``: ``"numba"`` (everything compiled) for two-link scenarios, ``"fused"``
     (fewest Pinocchio calls + one compiled call for the laws) for 6-DOF ``pose-zyx``
-    URDF pairs, ``"numpy"`` otherwise or without numba. Every backend runs the same
+    URDF pairs, ``"numpy"`` otherwise (numba is a core dependency). Every backend runs the same
     functions of :mod:`armsync.control`, compiled or not.
     """
     from armsync.models.planar2 import Planar2
@@ -40,7 +31,7 @@ def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused",
         raise InputError("simulation.backend: 'numba' covers two-link (Planar2) arms only")
     if backend == "fused" and not _pose_pair(sc):
         raise InputError("simulation.backend: 'fused' covers 6-DOF pose-zyx URDF arms only")
-    if backend == "numpy" or not numba_available():
+    if backend == "numpy":
         return "numpy"
     if two_link:
         return "numba"

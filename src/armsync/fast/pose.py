@@ -41,16 +41,19 @@ def virtual_position(s, t, out):  # noqa: ANN001, ANN201
 
 
 @register_jitable
-def _terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, C, F, g, dq, dx_m,  # noqa: ANN001, ANN202, E501
-                D):
+def _terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, armature, C, F, g, dq,  # noqa: ANN001, ANN202, E501
+                dx_m, D):
     """One controller sample from Pinocchio's frame and joint-space terms.
 
     ``P``, ``s`` are the follower and state records (elements, written through);
     ``H_v``, ``J6_v`` are the leader's at ``q_v(t)`` (:func:`virtual_position`); ``M``
-    includes the armature. Writes the new state into ``s`` and the diagnostics rows
-    (:data:`armsync.control.sync.DIAGNOSTICS`) into ``D``.
+    is ``crba``'s, ``armature`` its diagonal addition. Writes the new state into ``s``
+    and the diagnostics rows (:data:`armsync.control.sync.DIAGNOSTICS`) into ``D``.
     """
     q_v, z = advance_virtual(s, t)
+    M = M.copy()
+    for i in range(len(armature)):
+        M[i, i] += armature[i]
     x_m = pose_of(H_m, R_ref_m)
     x_v = pose_of(H_v, R_ref_m)
     J_v = pose_jacobian(J6_v, x_v[3:], R_ref_m)
@@ -64,10 +67,11 @@ def _terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, C, F, g,
 
 
 @jit
-def terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, C, F, g, dq, dx_m,  # noqa: ANN001, ANN201, E501
-               D):
+def terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, armature, C, F, g, dq,  # noqa: ANN001, ANN201, E501
+               dx_m, D):
     """:func:`_terms_step` for record elements (the loops of the simulator)."""
-    _terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, C, F, g, dq, dx_m, D)
+    _terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, armature, C, F, g, dq,
+                dx_m, D)
 
 
 @jit
@@ -84,13 +88,23 @@ def command_begin(S, W, t, q_m, present, timeout, q_v_out):  # noqa: ANN001, ANN
 @jit
 def command_end(PF, S, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, armature, C, F, g,  # noqa: ANN001, ANN201, E501
                 dq, dx_m, D):
-    """:func:`_terms_step` with the armature added to ``M``; whether the torque is finite."""
-    Mq = M.copy()
-    for i in range(len(armature)):
-        Mq[i, i] += armature[i]
-    _terms_step(PF[0], S[0], t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, Mq, C, F, g, dq,
-                dx_m, D)
+    """:func:`_terms_step` on record arrays; whether the torque is finite."""
+    _terms_step(PF[0], S[0], t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, armature, C, F,
+                g, dq, dx_m, D)
     return all_finite(D[0])
+
+
+def _pinocchio_terms(lead: Any, fol: Any, q_m: Array, q_v: Array, q: Array, dq: Array
+                     ) -> tuple[Array, ...]:
+    """Every Pinocchio quantity of one sample, in the order :func:`_terms_step` takes them.
+
+    The fewest calls: the leader's placement at ``q_m``, its placement and Jacobian at
+    ``q_v``, the follower's terms in one pass (``crba``'s ``M`` and the armature).
+    """
+    H_v, J6_v = lead.raw_placement_jacobian(q_v)
+    H, J6, dJ6, M, C, g = fol.raw_terms(q, dq)
+    return (lead.reference_rotation, fol.reference_rotation, lead.raw_placement(q_m), H_v,
+            J6_v, H, J6, dJ6, M, fol.armature_vector, C, fol.friction_matrix(q), g)
 
 
 def controller_step(P: Any, s: Any, t: float, lead: Any, fol: Any, q_m: Array, q: Array,
@@ -101,12 +115,8 @@ def controller_step(P: Any, s: Any, t: float, lead: Any, fol: Any, q_m: Array, q
     """
     q_v = np.empty(len(q))
     virtual_position(s, t, q_v)
-    H_v, J6_v = lead.raw_placement_jacobian(q_v)
-    H, J6, dJ6, M, C, g = fol.raw_terms(q, dq)
-    M = M + np.diag(fol.armature_vector)
-    terms_step(P, s, t, lead.reference_rotation, fol.reference_rotation,
-               lead.raw_placement(q_m), H_v, J6_v, H, J6, dJ6, M, C,
-               fol.friction_matrix(q), g, dq, dx_m, D)
+    step: Any = terms_step
+    step(P, s, t, *_pinocchio_terms(lead, fol, q_m, q_v, q, dq), dq, dx_m, D)
 
 
 def command(P: Any, S: Any, W: Any, t: float, lead: Any, fol: Any, q_m: Array, present: bool,
@@ -115,18 +125,17 @@ def command(P: Any, S: Any, W: Any, t: float, lead: Any, fol: Any, q_m: Array, p
     """``command`` of :func:`armsync.control.sync.make_follower_side` for 6-DOF pose arms.
 
     ``P``, ``S``, ``W`` are one-element record arrays. Two compiled calls around the
-    fewest Pinocchio calls: the watchdog and ``q_v(t)``, then the laws and the check.
+    fewest Pinocchio calls: the watchdog and ``q_v(t)``, then the laws and the check (the
+    same sequence as the composed ``command``, with the Pinocchio calls in between).
     """
     q_v = np.empty(len(q))
     run, entered = command_begin(S, W, t, q_m, present, timeout, q_v)
     if not run:
         put(D[0], safe_stop_torque(fol.gravity(q), dq, damping))
         return SAFE_STOP, entered
-    H_v, J6_v = lead.raw_placement_jacobian(q_v)
-    H, J6, dJ6, M, C, g = fol.raw_terms(q, dq)
-    ok = command_end(P, S, t, lead.reference_rotation, fol.reference_rotation,
-                     lead.raw_placement(W[0]["last_qm"]), H_v, J6_v, H, J6, dJ6, M,
-                     fol.armature_vector, C, fol.friction_matrix(q), g, dq, dx_m, D)
+    terms = _pinocchio_terms(lead, fol, W[0]["last_qm"], q_v, q, dq)
+    end: Any = command_end
+    ok = end(P, S, t, *terms, dq, dx_m, D)
     return (LAW_RAN if ok else NON_FINITE), entered
 
 
