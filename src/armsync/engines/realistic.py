@@ -125,18 +125,26 @@ def _failure(sc: Scenario, code: int, arm: int, t: float) -> Failure:
     return failure_of(sc, code, arm, t)
 
 
+def _plants(sc: Scenario, q_m: Array, dq_m: Array, q: Array, dq: Array) -> list[Any]:
+    """The leader's and the follower's plant objects, at their initial state."""
+    from armsync.plants import make_plant
+
+    st, hw = sc.simulation, sc.plant
+    return [make_plant(model, qq, dd, backend=hw.backend, timestep=hw.timestep,
+                       integrator=hw.integrator, substeps=st.plant_substeps, name=name)
+            for name, model, qq, dd in (("leader", sc.leader, q_m, dq_m),
+                                        ("follower", sc.follower, q, dq))]
+
+
 def _python_driven(sc: Scenario, backend: str, grid: Array, rng: Any, R: dict[str, Any],
                    order: tuple[str, ...], q_m: Array, dq_m: Array, q: Array, dq: Array,
                    q_m0: Array, q0: Array, nan_times: Array, gaps: Array, rows: Array,
                    cond: Array, tick: Ticker) -> tuple[int, Failure | None]:
     """The loop with plant objects (MuJoCo, or any ODE plant) stepped from Python."""
-    from armsync.plants import PlantInstability, make_plant
+    from armsync.plants import PlantInstability
 
-    st, hw, n = sc.simulation, sc.plant, sc.leader.n
-    plants = [make_plant(model, qq, dd, backend=hw.backend, timestep=hw.timestep,
-                         integrator=hw.integrator, substeps=st.plant_substeps, name=name)
-              for name, model, qq, dd in (("leader", sc.leader, q_m, dq_m),
-                                          ("follower", sc.follower, q, dq))]
+    n = sc.leader.n
+    plants = _plants(sc, q_m, dq_m, q, dq)
     if backend == "numba":
         from armsync.fast import planar2
 
@@ -193,13 +201,10 @@ def _engine_driven(sc: Scenario, grid: Array, rng: Any, R: dict[str, Any],
     import mujoco
 
     from armsync.fast import planar2
-    from armsync.plants import MujocoPlant, make_plant
+    from armsync.plants import MujocoPlant
 
-    st, hw, n = sc.simulation, sc.plant, sc.leader.n
-    plants = [make_plant(model, qq, dd, backend=hw.backend, timestep=hw.timestep,
-                         integrator=hw.integrator, substeps=st.plant_substeps, name=name)
-              for name, model, qq, dd in (("leader", sc.leader, q_m, dq_m),
-                                          ("follower", sc.follower, q, dq))]
+    hw, n = sc.plant, sc.leader.n
+    plants = _plants(sc, q_m, dq_m, q, dq)
     pm, pf = plants
     assert isinstance(pm, MujocoPlant) and isinstance(pf, MujocoPlant)
     dm, df = pm.data, pf.data
