@@ -11,9 +11,11 @@ Backend = Literal["auto", "numba", "fused", "numpy"]
 
 
 def _pose_pair(sc: Scenario) -> bool:
+    """6-DOF pose-zyx URDF arms and a law the fused step has (not the adaptive one)."""
     arms = (sc.leader, sc.follower)
-    return all(type(a).__name__ == "PinocchioArm" and getattr(a, "coordinates", "") == "pose-zyx"
-               for a in arms)
+    return sc.follower_control.law != "adaptive" and all(
+        type(a).__name__ == "PinocchioArm" and getattr(a, "coordinates", "") == "pose-zyx"
+        for a in arms)
 
 
 def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused", "numpy"]:

@@ -206,11 +206,28 @@ def _sweep(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     rows = run_sweep(sweep, args.out, workers=args.workers, scheduler=args.scheduler,
                      keep_results=args.keep_results, progress=not args.quiet)
+    _robustness(sweep.name, sweep.base_raw, rows, args.out)
     if not args.quiet:
         print(summary(rows))
         print(f"  {len(rows)} points in {time.perf_counter() - t0:.1f} s; wrote "
               f"{args.out}/results.parquet")
     return 0
+
+
+def _robustness(name: str, base_raw: dict[str, Any], rows: list[dict[str, Any]],
+                out: Path) -> None:
+    """``robustness.md`` and ``robustness.png`` of a sweep over the controller's model error."""
+    from armsync.analysis import robustness
+    from armsync.atomic import write_text_atomic
+    from armsync.plots import robustness_figure, save_figure
+
+    if not robustness.is_model_error_sweep(rows):
+        return
+    table = robustness.robustness_table(rows, base_raw)
+    write_text_atomic(out / "robustness.md", f"# {name}: sync error against the controller's "
+                      f"model error\n\n{robustness.markdown(table)}")
+    save_figure(robustness_figure(table, f"{name}: sync error vs model error"),
+                out / "robustness.png")
 
 
 def _compare(args: argparse.Namespace) -> int:

@@ -12,13 +12,15 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
+from armsync.config_control import AdaptationSettings, controller_model
 from armsync.hardware import ActuatorSettings, PlantSettings, SafetySettings, SensorSettings
 from armsync.models.base import ArmModel, Array
 from armsync.models.planar2 import Planar2
@@ -41,9 +43,10 @@ SOURCES = ("virtual-manipulator", "oracle", "finite-difference", "dirty-derivati
            "high-gain-observer")
 Backend = Literal["auto", "numba", "fused", "numpy"]
 FrictionModel = Literal["model", "zero"]
-FollowerLaw = Literal["paper", "virtual-ff", "oracle-ff"]
-#: The follower laws: the paper's Eq. 28, and two named feed-forward options (issue 3).
-FOLLOWER_LAWS: tuple[FollowerLaw, ...] = ("paper", "virtual-ff", "oracle-ff")
+FollowerLaw = Literal["paper", "virtual-ff", "oracle-ff", "adaptive"]
+#: The follower laws: the paper's Eq. 28, two named feed-forward options (issue 3) and
+#: the adaptive law of :mod:`armsync.control.adaptive` (issue 16).
+FOLLOWER_LAWS: tuple[FollowerLaw, ...] = ("paper", "virtual-ff", "oracle-ff", "adaptive")
 
 
 def gain_matrix(value: object, n: int, name: str) -> Array:
@@ -144,7 +147,11 @@ class FollowerGains:
     ``law`` selects the follower law: ``"paper"`` is Eq. (28) exactly; ``"virtual-ff"``
     adds ``M(x) L1 dx_v``, the virtual manipulator's own estimate of the unknown
     ``L1 J_m(q_m) dq_m`` of Eq. (25); ``"oracle-ff"`` adds the true ``M(x) L1 dx_m``
-    (diagnosis only: it uses the leader velocity the scheme is not given).
+    (diagnosis only: it uses the leader velocity the scheme is not given);
+    ``"adaptive"`` estimates the follower's dynamic parameters (``adaptation``).
+
+    ``model`` holds the follower model the controller believes, as overrides of the
+    ``[follower]`` table (``[follower_control.model]``); empty: the model is exact.
     """
 
     K_p: Array
@@ -153,9 +160,23 @@ class FollowerGains:
     friction_model: FrictionModel = "model"
     law: FollowerLaw = "paper"
     velocity_source: str = "virtual-manipulator"
+    model: dict[str, Any] = field(default_factory=dict)
+    adaptation: Any = field(default_factory=AdaptationSettings)
     n: int = 2
 
     def __post_init__(self) -> None:
+        if not isinstance(self.model, dict):
+            raise ValueError("follower_control.model: expected a table of [follower] keys")
+        if isinstance(self.adaptation, dict):
+            try:
+                object.__setattr__(self, "adaptation", AdaptationSettings(**self.adaptation))
+            except TypeError:
+                known = ", ".join(f.name for f in dataclasses.fields(AdaptationSettings))
+                bad = sorted(set(self.adaptation) - set(known.split(", ")))
+                raise ValueError(f"follower_control.adaptation.{bad[0] if bad else '?'}: "
+                                 f"unknown key; expected one of {known}") from None
+        elif not isinstance(self.adaptation, AdaptationSettings):
+            raise ValueError("follower_control.adaptation: expected a table")
         for name in ("K_p", "K_d", "Lambda"):
             object.__setattr__(self, name, gain_matrix(getattr(self, name), self.n,
                                                        f"follower_control.{name}"))
@@ -287,6 +308,7 @@ class Scenario:
     actuators: ActuatorSettings = field(default_factory=ActuatorSettings)
     safety: SafetySettings = field(default_factory=SafetySettings)
     description: str = ""
+    controller_follower: ArmModel = field(init=False, repr=False)
 
     @property
     def realistic(self) -> bool:
@@ -299,6 +321,15 @@ class Scenario:
     def __post_init__(self) -> None:
         if not self.name:
             raise ValueError("name: must be a non-empty string")
+        object.__setattr__(self, "controller_follower", controller_model(
+            self.follower, self.follower_control.model))
+        if self.follower_control.law == "adaptive":
+            if self.simulation.mode != "sampled":
+                raise ValueError("follower_control.law: 'adaptive' updates its estimate at the "
+                                 "controller samples; it needs simulation.mode = 'sampled'")
+            if not hasattr(self.controller_follower, "regressor"):
+                raise ValueError(f"follower_control.law: 'adaptive' needs a regressor, which "
+                                 f"{type(self.follower).__name__} arms do not have")
         n = self.leader.n
         for name in ("torque_limit", "torque_rate_limit"):
             size = np.atleast_1d(np.asarray(getattr(self.actuators, name))).size

@@ -80,7 +80,7 @@ class SyncController:
         self._D = np.zeros((len(DIAGNOSTICS), n))
         self._tau = self._D[0]  # a view: written in place by every step
         self._zero = np.zeros(n)
-        lead, fol = scenario.leader, scenario.follower
+        lead, fol = scenario.leader, scenario.controller_follower  # the model it believes
         self._c_m: Any = lead
         self._c: Any = fol
         if self.backend == "numba":
@@ -109,7 +109,7 @@ class SyncController:
         qv = (sc.leader.inverse_kinematics(np.asarray(sc.initial.x_v)) if q_v is None
               else np.asarray(q_v, dtype=float))
         zz = np.asarray(sc.initial.z if z is None else z, dtype=float)
-        self.state = initial_virtual_state(self.n, qv, zz)  # the record the step advances
+        self.state = initial_virtual_state(self.params, qv, zz)  # the record the step advances
         self.watch = new_watchdog(self.n)
         self.events: list[dict[str, object]] = []
 

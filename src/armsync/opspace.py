@@ -27,7 +27,7 @@ from typing import NamedTuple
 from numba.extending import register_jitable
 
 from armsync.linalg import add_diag, inv, mm, mtv, mv, sigma_min, solve, sub, tr
-from armsync.models.base import ArmModel, Array
+from armsync.models.base import ArmModel, Array, arm_joint_dynamics
 
 
 class OpSpaceTerms(NamedTuple):
@@ -107,6 +107,10 @@ def joint_torque(J: Array, tau_x: Array) -> Array:
 
 
 def joint_acceleration(model: ArmModel, q: Array, dq: Array, tau_q: Array) -> Array:
-    """Forward dynamics of Eq. (1) of ``model``: :func:`forward_dynamics` of its terms."""
-    return forward_dynamics(model.mass_matrix(q), model.coriolis_matrix(q, dq),
-                            model.friction_matrix(q), model.gravity(q), dq, tau_q)
+    """Forward dynamics of Eq. (1) of ``model``: :func:`forward_dynamics` of its terms.
+
+    The friction outside Assumption 1 (``f`` of :func:`arm_joint_dynamics`) opposes
+    ``tau_q``.
+    """
+    M, C, F, g, f = arm_joint_dynamics(model, q, dq)
+    return forward_dynamics(M, C, F, g, dq, sub(tau_q, f))

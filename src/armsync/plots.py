@@ -162,3 +162,43 @@ def comparison_figure(rows: Sequence[dict[str, Any]], med: dict[tuple[str, str],
     ax.grid(True, axis="y", alpha=0.3)
     fig.tight_layout()
     return fig
+
+
+def robustness_figure(table: Sequence[dict[str, Any]], title: str) -> Figure:
+    """Median sync RMS against the model error, one panel per drive and Lambda.
+
+    One line per law (solid: no payload, dashed: with payload); a cross marks a group in
+    which a run did not complete (its median is over the completed runs).
+    """
+    panels = sorted({(t["drive"], t["Lambda"]) for t in table}, key=str)
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.6), squeeze=False,
+                             sharey=True)
+    laws = sorted({t["law"] for t in table})
+    colours = dict(zip(laws, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
+    for ax, (drive, lam) in zip(axes[0], panels, strict=True):
+        for law in laws:
+            for payload in sorted({t["payload_kg"] for t in table}):
+                rows = sorted((t for t in table if (t["drive"], t["Lambda"], t["law"],
+                                                    t["payload_kg"]) == (drive, lam, law,
+                                                                         payload)),
+                              key=lambda t: t["error"])
+                if not rows:
+                    continue
+                x = [100 * t["error"] for t in rows]
+                y = [t["rms_median_m"] for t in rows]
+                ax.plot(x, y, "-" if payload == 0 else "--", marker="o", ms=3,
+                        color=colours[law],
+                        label=f"{law}" + (f", +{payload:g} kg" if payload else ""))
+                bad = [(xi, yi) for xi, yi, t in zip(x, y, rows, strict=True)
+                       if t["completed"] < t["runs"]]
+                if bad:
+                    ax.plot(*zip(*bad, strict=True), "x", color=colours[law], ms=9, mew=2)
+        ax.set_yscale("log")
+        ax.set_title(f"{drive} drive, Λ = {lam:g}")
+        ax.set_xlabel("model error ±p [%]")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].set_ylabel("median sync RMS |x - x_m| [m]")
+    axes[0][-1].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig

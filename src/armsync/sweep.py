@@ -80,9 +80,13 @@ class Sweep:
 
 
 def _set(raw: dict[str, Any], dotted: str, value: Any) -> None:
-    table, _, field = dotted.partition(".")
-    raw.setdefault(table, {})
-    raw[table] = {**raw[table], field: value}
+    """``raw[a][b]... = value`` for ``dotted = "a.b..."`` (nested tables copied, not shared)."""
+    *tables, field = dotted.split(".")
+    node = raw
+    for name in tables:
+        node[name] = dict(node.get(name) or {})
+        node = node[name]
+    node[field] = value
 
 
 def _check_key(key: str, where: str) -> None:

@@ -46,8 +46,9 @@ from armsync.models.base import ArmModel, Array
 from armsync.opspace import joint_torque, opspace_terms
 
 #: Codes of the follower laws inside compiled code (``FollowerControl.law`` names them).
-PAPER, VIRTUAL_FF, ORACLE_FF = 0, 1, 2
-LAW_CODES = {"paper": PAPER, "virtual-ff": VIRTUAL_FF, "oracle-ff": ORACLE_FF}
+PAPER, VIRTUAL_FF, ORACLE_FF, ADAPTIVE = 0, 1, 2, 3
+LAW_CODES = {"paper": PAPER, "virtual-ff": VIRTUAL_FF, "oracle-ff": ORACLE_FF,
+             "adaptive": ADAPTIVE}
 
 
 class FollowerOutput(NamedTuple):
@@ -71,7 +72,7 @@ def reference_acceleration(e_v: Array, z: Array, dx_v: Array, dx_m: Array, L1: A
     leader velocity, simulation only) in place of the unknown ``L1 J_m dq_m`` of (25).
     """
     a = add(mv(sub(mm(L1, L1), L2), e_v), mv(mm(L1, L2), z))  # (24), the known part of (23)
-    if law == VIRTUAL_FF:
+    if law == VIRTUAL_FF:  # (the adaptive law passes VIRTUAL_FF when its option is on)
         a = add(a, mv(L1, dx_v))  # named option, not the paper's law: L1 dx_v for (25)
     elif law == ORACLE_FF:
         a = add(a, mv(L1, dx_m))  # named option, diagnosis only: the true L1 dx_m of (25)
@@ -81,8 +82,9 @@ def reference_acceleration(e_v: Array, z: Array, dx_v: Array, dx_m: Array, L1: A
 @register_jitable
 def follower_law(x: Array, dx: Array, M_x: Array, C_x: Array, F_x: Array, g_x: Array,
                  x_ref: Array, v_ref: Array, a_ref: Array, Lam: Array, K_p: Array,
-                 K_d: Array, use_F: bool) -> tuple[Array, Array, Array, Array]:
-    """Eq. (21), (22), (24), (26), (28): ``(tau_x, e, de, s)`` (pure, compiled).
+                 K_d: Array, use_F: bool
+                 ) -> tuple[Array, Array, Array, Array, Array, Array]:
+    """Eq. (21), (22), (24), (26), (28): ``(tau_x, e, de, s, dy_v, ddy_v)`` (pure, compiled).
 
     ``(x_ref, v_ref, a_ref)`` is the reference: the virtual manipulator's
     ``(x_v, dx_v, reference_acceleration(...))`` in the paper's scheme, or another
@@ -98,7 +100,7 @@ def follower_law(x: Array, dx: Array, M_x: Array, C_x: Array, F_x: Array, g_x: A
                 mv(K_p, e))  # (28)
     if use_F:
         tau_x = add(tau_x, mv(F_x, dy_v))  # (28), the F(x) dy_v term
-    return tau_x, e, de, s
+    return tau_x, e, de, s, dy_v, ddy_v
 
 
 @register_jitable
@@ -152,7 +154,7 @@ def reference_follower_torque(
 ) -> FollowerOutput:
     """:func:`follower_law` for any :class:`ArmModel` with a reference ``(x, v, a)``."""
     op = opspace_terms(model, q, dq, dls_threshold)
-    tau_x, e, de, s = follower_law(op.x, op.dx, op.M_x, op.C_x, op.F_x, op.g_x, x_ref, v_ref,
+    tau_x, e, de, s, _, _ = follower_law(op.x, op.dx, op.M_x, op.C_x, op.F_x, op.g_x, x_ref, v_ref,
                                    a_ref, gains.Lambda, gains.K_p, gains.K_d,
                                    gains.friction_model == "model")
     return FollowerOutput(joint_torque(op.J, tau_x), op.x, op.dx, e, de, s)

@@ -13,15 +13,22 @@ import math
 import numpy as np
 
 from armsync.config import Scenario
+from armsync.config_control import FEEDFORWARD
 from armsync.control.follower import LAW_CODES, reach_annulus
 
 
-def follower_dtype(n: int) -> np.dtype:
-    """Fields of the follower side: virtual gains, follower gains, options."""
+def follower_dtype(n: int, p: int) -> np.dtype:
+    """Fields of the follower side: virtual gains, follower gains, options, adaptation.
+
+    ``p`` is the number of the follower's dynamic parameters (the adaptive law's).
+    """
     mat = ("f8", (n, n))
     return np.dtype([("L1", *mat), ("L2", *mat), ("K_p", *mat), ("K_d", *mat),
-                     ("Lambda", *mat), ("use_F", "b1"), ("law", "i8"),
-                     ("dls_threshold", "f8"), ("r_lo", "f8"), ("r_hi", "f8")])
+                     ("Lambda", *mat), ("use_F", "b1"), ("law", "i8"), ("ref_law", "i8"),
+                     ("dls_threshold", "f8"), ("r_lo", "f8"), ("r_hi", "f8"),
+                     ("theta0", "f8", (p,)), ("theta_lo", "f8", (p,)),
+                     ("theta_hi", "f8", (p,)), ("Gamma", "f8", (p, p)), ("sigma", "f8"),
+                     ("dead_zone", "f8")])
 
 
 def leader_dtype(n: int) -> np.dtype:
@@ -32,20 +39,61 @@ def leader_dtype(n: int) -> np.dtype:
                      ("t_c", "f8"), ("t_f", "f8")])
 
 
-def state_dtype(n: int) -> np.dtype:
-    """The virtual manipulator's discrete-time state: ``q_v``, ``z``, their rates, time."""
+def state_dtype(n: int, p: int) -> np.dtype:
+    """The controller's discrete-time state: ``q_v``, ``z``, ``theta``, rates, time.
+
+    ``theta`` is the adaptive law's estimate; ``t_last`` the time of the last sample.
+    """
     return np.dtype([("q_v", "f8", (n,)), ("z", "f8", (n,)), ("dq_v", "f8", (n,)),
-                     ("dz", "f8", (n,)), ("t_last", "f8"), ("started", "b1")])
+                     ("dz", "f8", (n,)), ("theta", "f8", (p,)), ("dtheta", "f8", (p,)),
+                     ("t_last", "f8"), ("started", "b1")])
+
+
+#: Groups of dynamic parameters (``AdaptationSettings.gamma`` may give one rate each).
+INERTIA, GRAVITY, FRICTION = 0, 1, 2
+#: The group of each of Pinocchio's ten parameters of a body (m, m c, I).
+_BODY_GROUPS = (GRAVITY,) * 4 + (INERTIA,) * 6
+
+
+def dynamic_parameters(model: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(theta_0, group, coulomb)`` of the model's dynamic parameters.
+
+    ``group``: :data:`INERTIA`, :data:`GRAVITY` or :data:`FRICTION` per parameter;
+    ``coulomb``: which are Coulomb levels. A model without a regressor gives one zero.
+    """
+    from armsync.models.planar2 import PARAMETERS, Planar2
+
+    get = getattr(model, "dynamic_parameters", None)
+    if get is None:
+        return np.zeros(1), np.zeros(1, int), np.zeros(1, bool)
+    theta0 = np.asarray(get(), dtype=float)
+    if isinstance(model, Planar2):
+        group = [GRAVITY if n.startswith("G") else FRICTION if n.startswith("F") else INERTIA
+                 for n in PARAMETERS]
+        return theta0, np.array(group), np.array([n.startswith("F_c") for n in PARAMETERS])
+    return (theta0, np.array(_BODY_GROUPS * (theta0.size // 10)),
+            np.zeros(theta0.size, bool))
 
 
 def follower_params(sc: Scenario) -> np.ndarray:
-    """The follower-side record of ``sc`` (a structured array of one element)."""
+    """The follower-side record of ``sc`` (a structured array of one element).
+
+    The adaptive law's ``theta_0`` is the controller's model
+    (:attr:`Scenario.controller_follower`).
+    """
     fc, n = sc.follower_control, sc.leader.n
-    P = np.zeros(1, follower_dtype(n))
+    theta0, group, coulomb = dynamic_parameters(sc.controller_follower)
+    P = np.zeros(1, follower_dtype(n, theta0.size))
     P["L1"], P["L2"] = sc.virtual.L1, sc.virtual.L2
     P["K_p"], P["K_d"], P["Lambda"] = fc.K_p, fc.K_d, fc.Lambda
     P["use_F"] = fc.friction_model == "model"
     P["law"] = LAW_CODES[fc.law]
+    ad = fc.adaptation
+    P["ref_law"] = LAW_CODES[FEEDFORWARD[ad.feedforward] if fc.law == "adaptive" else fc.law]
+    P["theta0"] = theta0
+    P["theta_lo"], P["theta_hi"] = ad.box(theta0, coulomb)
+    P["Gamma"] = ad.gain(theta0, group, coulomb)
+    P["sigma"], P["dead_zone"] = ad.sigma, ad.dead_zone
     P["dls_threshold"] = sc.safety.dls_threshold
     P["r_lo"], P["r_hi"] = reach_annulus(sc.follower, sc.safety.workspace_margin)
     return P
@@ -63,9 +111,13 @@ def leader_params(sc: Scenario) -> np.ndarray:
     return P
 
 
-def initial_virtual_state(n: int, q_v: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """A fresh state record: ``(q_v, z)`` given, not started (no Euler step yet)."""
-    S = np.zeros(1, state_dtype(n))
+def initial_virtual_state(P: np.ndarray, q_v: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """A fresh state record: ``(q_v, z)`` given, ``theta = theta_0`` of ``P``.
+
+    ``P`` is the follower record; the state is not started (no Euler step yet).
+    """
+    S = np.zeros(1, state_dtype(len(q_v), P["theta0"].shape[-1]))
     S["q_v"], S["z"] = q_v, z
+    S["theta"] = P["theta0"]
     S["t_last"] = math.nan
     return S

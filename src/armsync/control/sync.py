@@ -20,11 +20,17 @@ from typing import Any
 
 from numba.extending import register_jitable
 
-from armsync.control.follower import clamp_to_reach, follower_law, reference_acceleration
+from armsync.control.adaptive import adaptive_law, advance_estimate, joint_reference
+from armsync.control.follower import (
+    ADAPTIVE,
+    clamp_to_reach,
+    follower_law,
+    reference_acceleration,
+)
 from armsync.control.safety import all_finite, safe_stop_torque, watchdog
 from armsync.control.virtual import virtual_euler, virtual_law
-from armsync.linalg import fresh, mv, put
-from armsync.models.base import Array
+from armsync.linalg import fresh, mv, put, scale
+from armsync.models.base import Array, arm_regressor
 from armsync.opspace import joint_torque, opspace_from_joint
 
 #: Codes of ``command``: the laws ran, the safe stop ran, the laws' torque is not finite.
@@ -36,20 +42,22 @@ DIAGNOSTICS = ("tau", "x_m", "x_v", "dx_v", "e_v", "z", "x", "dx", "e", "s")
 @register_jitable
 def sync_law(P: Any, q_v: Array, z: Array, x_m: Array, x_v: Array, J_v: Array, x: Array,
              dx: Array, J: Array, M_x: Array, C_x: Array, F_x: Array, g_x: Array,
-             dx_m: Array) -> tuple[Array, Array, Array, Array, Array, Array, Array]:
+             dx_m: Array) -> tuple[Array, Array, Array, Array, Array, Array, Array, Array,
+                                   Array]:
     """The virtual manipulator and the follower law at one instant (pure, compiled).
 
     ``P`` is the follower record (:func:`armsync.control.params.follower_params`);
     ``dx_m`` (the true leader velocity) is read only by the ``oracle-ff`` law.
-    Returns ``(tau, dq_v, dz, dx_v, e_v, e, s)``.
+    Returns ``(tau, dq_v, dz, dx_v, e_v, e, s, dy_v, ddy_v)``: the torque of (28) and
+    the reference of (22)-(24) that the adaptive law maps to joint space.
     """
     L1, L2 = P["L1"], P["L2"]
     dq_v, dz, dx_v, e_v = virtual_law(x_v, J_v, x_m, z, L1, L2, P["dls_threshold"])
     x_t, dx_t = clamp_to_reach(x_v, dx_v, P["r_lo"], P["r_hi"])  # safety option, off = as is
-    a_ref = reference_acceleration(e_v, z, dx_v, dx_m, L1, L2, P["law"])
-    tau_x, e, _, s = follower_law(x, dx, M_x, C_x, F_x, g_x, x_t, dx_t, a_ref, P["Lambda"],
-                                  P["K_p"], P["K_d"], P["use_F"])
-    return joint_torque(J, tau_x), dq_v, dz, dx_v, e_v, e, s
+    a_ref = reference_acceleration(e_v, z, dx_v, dx_m, L1, L2, P["ref_law"])
+    tau_x, e, _, s, dy_v, ddy_v = follower_law(x, dx, M_x, C_x, F_x, g_x, x_t, dx_t, a_ref,
+                                               P["Lambda"], P["K_p"], P["K_d"], P["use_F"])
+    return joint_torque(J, tau_x), dq_v, dz, dx_v, e_v, e, s, dy_v, ddy_v
 
 
 @register_jitable
@@ -77,8 +85,10 @@ def advance_virtual(S: Any, t: float) -> tuple[Array, Array]:
 
 
 @register_jitable
-def store_virtual(S: Any, t: float, q_v: Array, z: Array, dq_v: Array, dz: Array) -> None:
-    """Write the new state of the virtual manipulator into its record."""
+def store_virtual(S: Any, t: float, q_v: Array, z: Array, dq_v: Array, dz: Array,
+                  dtheta: Array) -> None:
+    """Write the new state of the virtual manipulator (and the estimate's rate) into ``S``."""
+    put(S["dtheta"], dtheta)
     put(S["q_v"], q_v)
     put(S["z"], z)
     put(S["dq_v"], dq_v)
@@ -88,7 +98,8 @@ def store_virtual(S: Any, t: float, q_v: Array, z: Array, dq_v: Array, dz: Array
 
 
 def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
-                       step_override: Callable[..., Any] | None = None
+                       step_override: Callable[..., Any] | None = None,
+                       regressor: Callable[..., Any] = arm_regressor
                        ) -> tuple[Callable[..., Any], Callable[..., Any], Callable[..., Any]]:
     """``(follower_side, controller_step, command)`` for arms described by these functions.
 
@@ -97,11 +108,16 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
     ``c_m``, ``c`` are whatever those functions need (a coefficient array for compiled
     closed-form arms, a model object for the numpy path).
 
-    ``follower_side(P, c_m, c, q_m, q_v, z, q, dq, dx_m)`` is :func:`sync_law` with the
-    arms' terms at this state and returns ``(tau, dq_v, dz, x_m, x_v, dx_v, e_v, x, dx,
-    e, s)``. ``controller_step(P, S, t, c_m, c, q_m, q, dq, dx_m, D)`` is one sample:
-    forward Euler of (10)-(11) to ``t``, then ``follower_side``; the new state goes into
-    the record ``S`` and the rows :data:`DIAGNOSTICS` into ``D`` (shape ``(10, n)``).
+    ``regressor(c, q, dq, v, a) -> (Y, known)`` is the follower's, for the adaptive law
+    (:mod:`armsync.control.adaptive`).
+
+    ``follower_side(P, c_m, c, q_m, q_v, z, q, dq, dx_m, theta)`` is :func:`sync_law`
+    with the arms' terms at this state (and, for ``law = "adaptive"``, (A1)-(A2) with the
+    estimate ``theta``) and returns ``(tau, dq_v, dz, x_m, x_v, dx_v, e_v, x, dx, e, s,
+    dtheta)``. ``controller_step(P, S, t, c_m, c, q_m, q, dq, dx_m, D)`` is one sample:
+    forward Euler of (10)-(11) and (A2) to ``t``, then ``follower_side``; the new state
+    goes into the record ``S`` and the rows :data:`DIAGNOSTICS` into ``D`` (shape
+    ``(10, n)``).
     ``step_override`` replaces that sample by another implementation of the same form
     (the fused 6-DOF step; Python only).
 
@@ -115,22 +131,28 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
 
     @register_jitable
     def follower_side(P: Any, c_m: Any, c: Any, q_m: Array, q_v: Array, z: Array,
-                      q: Array, dq: Array, dx_m: Array) -> tuple[Array, ...]:
+                      q: Array, dq: Array, dx_m: Array, theta: Array) -> tuple[Array, ...]:
         x_m = kinematics(c_m, q_m)[0]  # only the measured joint positions reach this side
         x_v, J_v = kinematics(c_m, q_v)
         x, J, dJ, M, C, F, g = dynamics(c, q, dq)
-        M_x, C_x, F_x, g_x, _ = opspace_from_joint(M, C, F, g, J, dJ, P["dls_threshold"])
+        M_x, C_x, F_x, g_x, J_inv = opspace_from_joint(M, C, F, g, J, dJ, P["dls_threshold"])
         dx = mv(J, dq)
-        tau, dq_v, dz, dx_v, e_v, e, s = sync_law(P, q_v, z, x_m, x_v, J_v, x, dx, J, M_x,
-                                                  C_x, F_x, g_x, dx_m)
-        return tau, dq_v, dz, x_m, x_v, dx_v, e_v, x, dx, e, s
+        tau, dq_v, dz, dx_v, e_v, e, s, dy_v, ddy_v = sync_law(P, q_v, z, x_m, x_v, J_v, x,
+                                                               dx, J, M_x, C_x, F_x, g_x, dx_m)
+        dtheta = scale(0.0, theta)
+        if P["law"] == ADAPTIVE:  # (A1)-(A2) in place of (28)
+            dq_r, ddq_r = joint_reference(J_inv, dJ, dy_v, ddy_v)
+            Y, known = regressor(c, q, dq, dq_r, ddq_r)
+            tau, dtheta = adaptive_law(P, Y, known, theta, J, J_inv, s, e)
+        return tau, dq_v, dz, x_m, x_v, dx_v, e_v, x, dx, e, s, dtheta
 
     @register_jitable
     def controller_step(P: Any, S: Any, t: float, c_m: Any, c: Any, q_m: Array, q: Array,
                         dq: Array, dx_m: Array, D: Array) -> None:
         q_v, z = advance_virtual(S, t)
-        out = follower_side(P, c_m, c, q_m, q_v, z, q, dq, dx_m)
-        store_virtual(S, t, q_v, z, out[1], out[2])
+        advance_estimate(P, S, t)
+        out = follower_side(P, c_m, c, q_m, q_v, z, q, dq, dx_m, S["theta"])
+        store_virtual(S, t, q_v, z, out[1], out[2], out[11])
         write_diagnostics(D, out[0], out[3], out[4], out[5], out[6], z, out[7], out[8],
                           out[9], out[10])
 

@@ -24,12 +24,13 @@ from armsync.control.leader import leader_law
 from armsync.control.sync import make_follower_side
 from armsync.engines.state import check_block, split_state, write_signals
 from armsync.integrate import make_rk4
-from armsync.linalg import fresh, mv, put
+from armsync.linalg import fresh, mv, put, sub
 from armsync.models.base import (
     Array,
     arm_dynamics,
     arm_joint_dynamics,
     arm_kinematics,
+    arm_regressor,
     arm_singularity,
 )
 from armsync.opspace import forward_dynamics, joint_torque, opspace_from_joint
@@ -52,7 +53,8 @@ class Loop(NamedTuple):
 
 def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
               joint_dynamics: Callable[..., Any], singularity: Callable[..., Any],
-              controller_step: Callable[..., Any] | None = None) -> Loop:
+              controller_step: Callable[..., Any] | None = None,
+              regressor: Callable[..., Any] = arm_regressor) -> Loop:
     """The closed loop for arms whose terms come from these functions.
 
     ``kinematics(c, q) -> (x, J)``, ``dynamics(c, q, dq) -> (x, J, dJ, M, C, F, g)``,
@@ -62,7 +64,8 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
     holds the leader's and follower's model as the laws know them and as the plants
     have them (equal in every built-in scenario). ``controller_step`` replaces the
     composed controller sample by another implementation of the same form (the fused
-    6-DOF step of :mod:`armsync.fast.pose`; Python loops only).
+    6-DOF step of :mod:`armsync.fast.pose`; Python loops only). ``regressor(c, q, dq,
+    v, a) -> (Y, known)`` is the follower's, for the adaptive law.
     """
 
     @register_jitable
@@ -79,14 +82,14 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
         return joint_torque(J, tau_x), x_d, dx_d, x, dx
 
     follower_side, composed_step, command = make_follower_side(kinematics, dynamics,
-                                                                controller_step)
+                                                                controller_step, regressor)
     controller_step = composed_step if controller_step is None else controller_step
 
     @register_jitable
     def plant_accel(c: Any, q: Array, dq: Array, tau: Array) -> Array:
         """The plant, Eq. (1): joint accelerations under the torque ``tau``."""
-        M, C, F, g = joint_dynamics(c, q, dq)
-        return forward_dynamics(M, C, F, g, dq, tau)  # (1)
+        M, C, F, g, f = joint_dynamics(c, q, dq)
+        return forward_dynamics(M, C, F, g, dq, sub(tau, f))  # (1), friction f opposing
 
     plant_rk4 = make_rk4(plant_accel)
 
@@ -97,7 +100,7 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
         n = y.size // 6
         q_m, dq_m, q_v, z, q, dq = split_state(y, n)
         tau_m, _, _, _, dx_m = leader_command(PL, t, phase, c_m, q_m, dq_m)
-        out = follower_side(PF, c_m, c, q_m, q_v, z, q, dq, dx_m)
+        out = follower_side(PF, c_m, c, q_m, q_v, z, q, dq, dx_m, PF["theta0"])
         dy = np.empty(6 * n)
         put(dy[0:n], dq_m)
         put(dy[n:2 * n], plant_accel(c_pm, q_m, dq_m, tau_m))  # (1)
@@ -114,19 +117,20 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
         n = y.size // 6
         q_m, dq_m, q_v, z, q, dq = split_state(y, n)
         tau_m, x_d, dx_d, _, dx_m = leader_command(PL, t, -1, c_m, q_m, dq_m)
-        tau, _, _, x_m, x_v, dx_v, e_v, x, dx, e, s = follower_side(PF, c_m, c, q_m, q_v, z,
-                                                                   q, dq, dx_m)
+        tau, _, _, x_m, x_v, dx_v, e_v, x, dx, e, s, _ = follower_side(
+            PF, c_m, c, q_m, q_v, z, q, dq, dx_m, PF["theta0"])
         write_signals(row, x_d, dx_d, x_m, dx_m, x_v, dx_v, x, dx, e_v, z, e, s, q_m, dq_m,
                       q_v, q, dq, tau_m, tau)
 
     @register_jitable
     def sampled_loop(PL: Any, PF: Any, S: Any, c_m: Any, c: Any, c_pm: Any, c_p: Any,
                      q_m: Array, dq_m: Array, q: Array, dq: Array, times: Array,
-                     substeps: int, thr: float, bound: float, out: Array
+                     substeps: int, thr: float, bound: float, out: Array, theta_out: Array
                      ) -> tuple[int, int, int]:
         """The sampled-data loop with ideal sensors; torques held between samples (ZOH).
 
-        ``out[k]`` receives the signals of sample ``k``. Returns ``(samples filled,
+        ``out[k]`` receives the signals of sample ``k``, ``theta_out[k]`` the adaptive
+        law's estimate (``theta_0`` throughout for the other laws). Returns ``(samples filled,
         failure code, arm)`` with the codes of :func:`check_block` and arms 0 leader,
         1 virtual, 2 follower.
         """
@@ -147,6 +151,7 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
                 return k, code, 1
             write_signals(out[k], x_d, dx_d, D[1], dx_m, D[2], D[3], D[6], D[7], D[4], D[5],
                           D[8], D[9], q_m, dq_m, S["q_v"], q, dq, tau_m, D[0])
+            put(theta_out[k], S["theta"])
             if k == times.size - 1:
                 break
             h = times[k + 1] - t

@@ -37,9 +37,8 @@ def loop_args(sc: Scenario) -> LoopArgs:
     from armsync.backend import resolve_backend
 
     backend = resolve_backend(sc, sc.simulation.backend)
-    lead, fol = sc.leader, sc.follower
-    arms = ((lead.coeffs, fol.coeffs) if backend == "numba"  # type: ignore[attr-defined]
-            else (lead, fol))
-    # the plants are the arms of the scenario: the laws know them exactly
-    return LoopArgs(backend, leader_params(sc), follower_params(sc), arms[0], arms[1],
-                    arms[0], arms[1])
+    models = (sc.leader, sc.controller_follower, sc.leader, sc.follower)
+    arms = [m.coeffs for m in models] if backend == "numba" else models  # type: ignore[attr-defined]
+    # the plants are the arms of the scenario; the follower law knows its model of
+    # [follower_control.model] (exact without that table); the leader's tracker knows its own
+    return LoopArgs(backend, leader_params(sc), follower_params(sc), *arms)

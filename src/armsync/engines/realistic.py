@@ -71,8 +71,9 @@ def _records(sc: Scenario, y: Array) -> dict[str, Any]:
           else new_estimator(source, bandwidth_of(sc.virtual.L2), x_m0))
     LS = np.zeros(1, link_dtype(n))
     LS["last_leader_t"], LS["x_link"] = math.nan, x_m0
-    return {"PL": leader_params(sc), "PF": follower_params(sc), "RS": RS,
-            "S": initial_virtual_state(n, q_v0, z0), "W": new_watchdog(n), "ES": ES, "LS": LS,
+    PF = follower_params(sc)
+    return {"PL": leader_params(sc), "PF": PF, "RS": RS,
+            "S": initial_virtual_state(PF, q_v0, z0), "W": new_watchdog(n), "ES": ES, "LS": LS,
             "SS": SS, "Em": enc[0], "Ef": enc[1], "Am": drives[0], "Af": drives[1]}
 
 
@@ -97,10 +98,11 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker | None = None
     if backend == "numba" and sc.plant.backend == "ode":
         from armsync.fast import planar2
 
-        c_m, c = sc.leader.coeffs, sc.follower.coeffs  # type: ignore[attr-defined]
+        c_m, c_p = sc.leader.coeffs, sc.follower.coeffs  # type: ignore[attr-defined]
+        c = sc.controller_follower.coeffs  # type: ignore[attr-defined]
         ode_loop: Any = planar2.realistic_ode_loop
         filled, code, arm = ode_loop(
-            grid, rng, *(R[k] for k in order), c_m, c, c_m, c, q_m, dq_m, q, dq, q_m0, q0,
+            grid, rng, *(R[k] for k in order), c_m, c, c_m, c_p, q_m, dq_m, q, dq, q_m0, q0,
             nan_times, gaps, rows, cond)
         failure = None if code == 0 else _failure(sc, code, arm, float(grid[filled]))
     elif backend == "numba" and sc.plant.backend == "mujoco" and R["RS"][0]["over"] == 1 \
@@ -148,12 +150,13 @@ def _python_driven(sc: Scenario, backend: str, grid: Array, rng: Any, R: dict[st
     if backend == "numba":
         from armsync.fast import planar2
 
-        c_m, c = sc.leader.coeffs, sc.follower.coeffs  # type: ignore[attr-defined]
+        c_m = sc.leader.coeffs  # type: ignore[attr-defined]
+        c = sc.controller_follower.coeffs  # type: ignore[attr-defined]
         recs = [R[k] for k in order]
         period: Any = planar2.realistic_tick
         sample: Any = planar2.realistic_sample
     else:
-        c_m, c = sc.leader, sc.follower
+        c_m, c = sc.leader, sc.controller_follower
         recs = [R[k][0] for k in order]
         real = python_realistic(backend)
         period, sample = real.tick, real.sample_both
@@ -211,7 +214,8 @@ def _engine_driven(sc: Scenario, grid: Array, rng: Any, R: dict[str, Any],
     views = (dm.qpos, dm.qvel, df.qpos, df.qvel, dm.warning.number, pm.warning_baseline,
              df.warning.number, pf.warning_baseline, dm.ctrl, df.ctrl)
     nsteps = np.maximum(1, np.rint(np.diff(grid) / hw.timestep)).astype(int).tolist()
-    c_m, c = sc.leader.coeffs, sc.follower.coeffs  # type: ignore[attr-defined]
+    c_m = sc.leader.coeffs  # type: ignore[attr-defined]
+    c = sc.controller_follower.coeffs  # type: ignore[attr-defined]
     recs = [R[k] for k in order]
     D = np.zeros((10, n))
     args = (grid, rng, *recs, c_m, c, *views, q_m0, q0, nan_times, gaps, D, rows, cond)

@@ -83,7 +83,7 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
         """The follower law (21)-(28) on another source's reference: ``(tau, e, s)``."""
         x, J, dJ, M, C, F, g = dynamics(c, q, dq)
         M_x, C_x, F_x, g_x, _ = opspace_from_joint(M, C, F, g, J, dJ, PF["dls_threshold"])
-        tau_x, e, _, s = follower_law(x, mv(J, dq), M_x, C_x, F_x, g_x, x_ref, v_ref, a_ref,
+        tau_x, e, _, s, _, _ = follower_law(x, mv(J, dq), M_x, C_x, F_x, g_x, x_ref, v_ref, a_ref,
                                       PF["Lambda"], PF["K_p"], PF["K_d"], PF["use_F"])
         return joint_torque(J, tau_x), e, s
 

@@ -39,22 +39,25 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker
     st, n = sc.simulation, sc.leader.n
     grid = sample_times(sc)
     q_m, dq_m, q_v, z, q, dq = split_state(initial_state(sc), n)
-    S = initial_virtual_state(n, q_v, z)
     a = loop_args(sc)
+    S = initial_virtual_state(a.PF, q_v, z)
     rows = np.full((grid.size, len(SIGNALS), n), np.nan)
+    theta = np.full((grid.size, a.PF["theta0"].shape[-1]), np.nan)
     if a.compiled:
         from armsync.fast import planar2
 
         filled, code, arm = planar2.sampled_loop(a.PL, a.PF, S, a.c_m, a.c, a.c_pm, a.c_p,
                                                  q_m, dq_m, q, dq, grid, st.plant_substeps,
                                                  st.singular_threshold, st.divergence_bound,
-                                                 rows)
+                                                 rows, theta)
     else:
         filled, code, arm = python_loop(a.backend).sampled_loop(
             a.PL[0], a.PF[0], S[0], a.c_m, a.c, a.c_pm, a.c_p, q_m.copy(), dq_m.copy(),
             q.copy(), dq.copy(), grid, st.plant_substeps, st.singular_threshold,
-            st.divergence_bound, rows)
+            st.divergence_bound, rows, theta)
     rows_to_signals(rows, signals, filled)
+    if sc.follower_control.law == "adaptive":
+        signals["theta_hat"] = theta  # the estimate of (A2), per parameter
     if code == 0:
         return filled, None, {}
     return filled, failure_of(sc, code, arm, float(grid[filled])), {}

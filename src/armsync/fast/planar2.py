@@ -20,7 +20,8 @@ from armsync.models import planar2 as P2
 
 jit = numba.njit(cache=True, nogil=True)
 
-_LOOP = make_loop(P2.kinematics, P2.terms, P2.joint_terms, P2.singularity_measure)
+_LOOP = make_loop(P2.kinematics, P2.terms, P2.joint_terms, P2.singularity_measure,
+                  regressor=P2.regressor)
 _rhs, _signals_at, _sampled = _LOOP.rhs, _LOOP.signals_at, _LOOP.sampled_loop
 _step, _command, _rk4 = _LOOP.controller_step, _LOOP.command, _LOOP.plant_rk4
 
@@ -39,11 +40,11 @@ def signals_at(t, y, PL, PF, c_m, c, row):  # noqa: ANN001, ANN201
 
 @jit
 def sampled_loop(PL, PF, S, c_m, c, c_pm, c_p, q_m, dq_m, q, dq, times, substeps, thr,  # noqa: ANN001, ANN201, E501
-                 bound, out):
+                 bound, out, theta_out):
     """The sampled-data loop with ideal sensors; returns ``(filled, code, arm)``."""
     return _sampled(PL[0], PF[0], S[0], c_m, c, c_pm, c_p, (q_m[0], q_m[1]),
                     (dq_m[0], dq_m[1]), (q[0], q[1]), (dq[0], dq[1]), times, substeps, thr,
-                    bound, out)
+                    bound, out, theta_out)
 
 
 @jit

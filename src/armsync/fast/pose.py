@@ -60,9 +60,9 @@ def _terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, armature
     x, J, dJ = pose_terms(H, J6, dJ6, dq, R_ref)
     M_x, C_x, F_x, g_x, _ = opspace_from_joint(M, C, F, g, J, dJ, P["dls_threshold"])
     dx = mv(J, dq)
-    tau, dq_v, dz, dx_v, e_v, e, sv = sync_law(P, q_v, z, x_m, x_v, J_v, x, dx, J, M_x, C_x,
-                                               F_x, g_x, dx_m)
-    store_virtual(s, t, q_v, z, dq_v, dz)
+    tau, dq_v, dz, dx_v, e_v, e, sv, _, _ = sync_law(P, q_v, z, x_m, x_v, J_v, x, dx, J, M_x,
+                                                     C_x, F_x, g_x, dx_m)
+    store_virtual(s, t, q_v, z, dq_v, dz, s["dtheta"])  # no adaptive law here (backend)
     write_diagnostics(D, tau, x_m, x_v, dx_v, e_v, z, x, dx, e, sv)
 
 

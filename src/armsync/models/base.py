@@ -122,8 +122,28 @@ def arm_dynamics(arm: ArmModel, q: Array, dq: Array) -> tuple[Array, ...]:
 
 
 def arm_joint_dynamics(arm: ArmModel, q: Array, dq: Array) -> tuple[Array, ...]:
-    """``(M, C, F, g)`` of any model: what its plant, Eq. (1), needs (no kinematics)."""
-    return arm.mass_matrix(q), arm.coriolis_matrix(q, dq), arm.friction_matrix(q), arm.gravity(q)
+    """``(M, C, F, g, f)`` of any model: what its plant, Eq. (1), needs (no kinematics).
+
+    ``f`` is the joint friction outside Assumption 1 (``arm.friction_torque(dq)``, zero
+    for a model without it): the plant subtracts it from the motor torque.
+    """
+    friction = getattr(arm, "friction_torque", None)
+    f = np.zeros(len(dq)) if friction is None else friction(dq)
+    return (arm.mass_matrix(q), arm.coriolis_matrix(q, dq), arm.friction_matrix(q),
+            arm.gravity(q), f)
+
+
+def arm_regressor(arm: ArmModel, q: Array, dq: Array, v: Array, a: Array
+                  ) -> tuple[Array, Array]:
+    """``(Y, known)`` of ``arm.regressor``: ``Y theta + known = M a + C(q, dq) v + F v + g``.
+
+    For the adaptive law (:mod:`armsync.control.adaptive`); ``theta`` is
+    ``arm.dynamic_parameters()``.
+    """
+    regressor = getattr(arm, "regressor", None)
+    if regressor is None:
+        raise TypeError(f"{type(arm).__name__} has no regressor for the adaptive law")
+    return regressor(q, dq, v, a)
 
 
 def arm_singularity(arm: ArmModel, q: Array) -> float:

@@ -38,7 +38,9 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 import pinocchio as pin
 
+from armsync.models import pinocchio_dynamics as dyn
 from armsync.models.base import Array
+from armsync.models.friction import friction_vector
 from armsync.models.pose import (
     matrix_from_zyx,
     pose_jacobian,
@@ -91,15 +93,6 @@ def resolve_urdf(urdf: str) -> Path:
     return path
 
 
-def _per_joint(value: Any, n: int, name: str) -> Array:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
-        raise ValueError(f"{name}: expected one finite number >= 0 or {n} of them")
-    return arr
-
-
 @dataclass(frozen=True, eq=False)
 class PinocchioArm:
     """An arm loaded from URDF, with Pinocchio's joint-space terms.
@@ -124,6 +117,13 @@ class PinocchioArm:
         Start of the numerical inverse kinematics: selects the branch (elbow, wrist).
     orientation_reference : list of 3 float
         ZYX Euler angles of ``R_ref`` in the base frame (``"pose-zyx"`` only).
+    mass_scale : float or dict of str to float
+        Factor (> 0) on every body's inertia, or per joint name (its body; others 1).
+    payload_mass, payload_com, payload_inertia : float, 3 float, 3 float
+        Payload on ``frame`` (after ``mass_scale``): [kg], centre of mass in the frame [m],
+        principal moments about it in the frame's axes [kg m^2].
+    coulomb, stribeck, stribeck_velocity, friction_smoothing : float or list of float
+        Levels [N m] (``stribeck=None``: no peak) and velocities of :meth:`friction_torque`.
     """
 
     kind: ClassVar[str] = "urdf"
@@ -137,6 +137,14 @@ class PinocchioArm:
     lock_joints: dict[str, float] = field(default_factory=dict)
     q_seed: tuple[float, ...] | None = None
     orientation_reference: tuple[float, ...] = (0.0, 0.0, 0.0)
+    mass_scale: Any = 1.0
+    payload_mass: float = 0.0
+    payload_com: tuple[float, ...] = (0.0, 0.0, 0.0)
+    payload_inertia: tuple[float, ...] = (0.0, 0.0, 0.0)
+    coulomb: Any = 0.0
+    stribeck: Any = None
+    stribeck_velocity: float = 0.0
+    friction_smoothing: float = 0.01
     _model: Any = field(init=False, repr=False)
     _data: Any = field(init=False, repr=False)
     _fid: int = field(init=False, repr=False)
@@ -144,24 +152,13 @@ class PinocchioArm:
     _armature: Array = field(init=False, repr=False)
     _R_ref: Array = field(init=False, repr=False)
     _seed: Array = field(init=False, repr=False)
+    _F_cs: tuple[Array, Array] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.coordinates not in COORDINATE_DIMS:
             raise ValueError(f"coordinates: expected one of {', '.join(COORDINATE_DIMS)}, "
                              f"got {self.coordinates!r}")
-        model = pin.buildModelFromUrdf(str(resolve_urdf(self.urdf)))
-        if self.lock_joints:
-            ids, q_ref = [], pin.neutral(model)
-            for name, value in self.lock_joints.items():
-                if not model.existJointName(name):
-                    raise ValueError(f"lock_joints: no joint {name!r} in {self.urdf}")
-                jid = model.getJointId(name)
-                ids.append(jid)
-                q_ref[model.joints[jid].idx_q] = float(value)
-            model = pin.buildReducedModel(model, ids, q_ref)
-        if model.nq != model.nv:
-            raise ValueError(f"urdf: {self.urdf} has joints with nq != nv (continuous or "
-                             "free joints); only revolute/prismatic chains are supported")
+        model = dyn.load_chain(resolve_urdf(self.urdf), self.lock_joints, self.urdf)
         m = COORDINATE_DIMS[self.coordinates]
         if model.nv != m:
             names = [model.names[i] for i in range(1, model.njoints)]
@@ -185,11 +182,15 @@ class PinocchioArm:
             fid = model.getFrameId(self.frame)
         except ValueError:  # a joint and a body share the name: take the body
             fid = model.getFrameId(self.frame, pin.FrameType.BODY)
+        dyn.scale_masses(model, self.mass_scale)
+        dyn.add_payload(model, fid, self.payload_mass, self.payload_com, self.payload_inertia)
+        F_cs = dyn.friction_levels(self.coulomb, self.stribeck, self.stribeck_velocity,
+                                   self.friction_smoothing, n)
         derived: dict[str, Any] = {
             "_model": model, "_data": model.createData(), "_fid": fid,
-            "_F": np.diag(_per_joint(self.joint_friction, n, "joint_friction")),
-            "_armature": _per_joint(self.armature, n, "armature"),
-            "_R_ref": matrix_from_zyx(ref), "_seed": seed,
+            "_F": np.diag(dyn.per_joint(self.joint_friction, n, "joint_friction")),
+            "_armature": dyn.per_joint(self.armature, n, "armature"),
+            "_R_ref": matrix_from_zyx(ref), "_seed": seed, "_F_cs": F_cs,
         }
         for name, value in derived.items():
             object.__setattr__(self, name, value)
@@ -287,6 +288,24 @@ class PinocchioArm:
     def friction_matrix(self, q: Array) -> Array:
         """Diagonal viscous friction from the scenario."""
         return self._F
+
+    def friction_torque(self, dq: Array) -> Array:
+        """Coulomb/Stribeck torque opposing ``dq`` (:func:`friction_vector`)."""
+        return friction_vector(*self._F_cs, float(self.stribeck_velocity),
+                               float(self.friction_smoothing), np.asarray(dq, dtype=float))
+
+    def dynamic_parameters(self) -> Array:
+        """Inertial parameters ``theta``, shape ``(10 n,)``, of :mod:`pinocchio_dynamics`."""
+        return dyn.dynamic_parameters(self._model)
+
+    def regressor(self, q: Array, dq: Array, v: Array, a: Array) -> tuple[Array, Array]:
+        """``(Y, known)``, ``Y theta + known = M a + C(q, dq) v + F v + g`` (Christoffel C).
+
+        ``Y`` (n, 10 n) is :func:`~armsync.models.pinocchio_dynamics.slotine_li_regressor`,
+        ``known = armature * a + F v``.
+        """
+        Y = dyn.slotine_li_regressor(self._model, self._data, q, dq, v, a)
+        return Y, self._armature * np.asarray(a, float) + self._F @ np.asarray(v, float)
 
     def singularity_measure(self, q: Array) -> float:
         """Smallest singular value of the geometric Jacobian, and ``|cos beta|`` for poses."""

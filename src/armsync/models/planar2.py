@@ -14,6 +14,8 @@ References
    robot manipulators through a virtual velocity estimate", Proc. 46th IEEE CDC, 2007.
 .. [2] L. Sciavicco and B. Siciliano, *Modelling and Control of Robot Manipulators*,
    McGraw-Hill, 1996.
+.. [3] J.-J. E. Slotine and W. Li, "On the adaptive control of robot manipulators",
+   Int. J. Robotics Research 6(3), 1987.
 """
 
 from __future__ import annotations
@@ -23,15 +25,19 @@ from dataclasses import dataclass, field, fields
 from typing import ClassVar, Literal
 
 import numpy as np
-from numba.extending import register_jitable
+from numba.extending import overload, register_jitable
 
 from armsync.linalg import mat22, vec2
 from armsync.models.base import Array
+from armsync.models.friction import coulomb_stribeck, smooth_sign
 
 Drive = Literal["voltage", "torque"]
 
 # Indices into the packed coefficient vector used by the pure functions below.
 _A1, _A2, _B11, _B12, _B22, _MLA, _G1, _G2, _F1, _F2 = range(10)
+_FC1, _FC2, _FS1, _FS2, _VS, _EPS = range(10, 16)
+#: The dynamic parameters ``theta = c[2:12]`` the regressor multiplies, by name.
+PARAMETERS = ("B11", "B12", "B22", "MLA", "G1", "G2", "F1", "F2", "F_c1", "F_c2")
 
 
 @register_jitable
@@ -94,6 +100,42 @@ def friction_matrix(c: Array) -> Array:
 
 
 @register_jitable
+def friction_torque(c: Array, dq: Array) -> Array:
+    """Coulomb and Stribeck joint friction (:mod:`armsync.models.friction`), plant only."""
+    return vec2(coulomb_stribeck(c[_FC1], c[_FS1], c[_VS], c[_EPS], dq[0]),
+                coulomb_stribeck(c[_FC2], c[_FS2], c[_VS], c[_EPS], dq[1]))
+
+
+def rows2(r1: tuple[float, ...], r2: tuple[float, ...]) -> Array:
+    """The matrix with rows ``r1``, ``r2`` (a tuple of tuples when compiled)."""
+    return np.array((r1, r2))
+
+
+@overload(rows2)
+def _rows2(r1, r2):  # noqa: ANN001, ANN202
+    return lambda r1, r2: (r1, r2)
+
+
+@register_jitable
+def regressor(c: Array, q: Array, dq: Array, v: Array, a: Array) -> tuple[Array, Array]:
+    """``(Y, known)``: ``Y theta + known = M a + C(q, dq) v + F v + g + F_c sgn(dq)``.
+
+    The Slotine-Li regressor [3]_ of the parameters :data:`PARAMETERS` (``c[2:12]``),
+    with the Christoffel ``C`` of :func:`coriolis_matrix` and the Coulomb level's
+    smooth sign of :func:`friction_torque`; the Stribeck peak is not linear in its
+    parameters and is left out. Nothing is known beyond ``theta``: ``known = 0``.
+    """
+    c2, s2 = math.cos(q[1]), math.sin(q[1])
+    c1, c12 = math.cos(q[0]), math.cos(q[0] + q[1])
+    sg1, sg2 = smooth_sign(dq[0], c[_EPS]), smooth_sign(dq[1], c[_EPS])
+    y1 = 2.0 * c2 * a[0] + c2 * a[1] - s2 * (dq[1] * v[0] + (dq[0] + dq[1]) * v[1])
+    y2 = c2 * a[0] + s2 * dq[0] * v[0]
+    Y = rows2((a[0], a[1], 0.0, y1, c1, c12, v[0], 0.0, sg1, 0.0),
+              (0.0, a[0], a[1], y2, 0.0, c12, 0.0, v[1], 0.0, sg2))
+    return Y, vec2(0.0, 0.0)
+
+
+@register_jitable
 def kinematics(c: Array, q: Array) -> tuple[Array, Array]:
     """``(x, J)`` at ``q``: what the virtual manipulator needs of the leader."""
     return fk(c, q), jacobian(c, q)
@@ -108,9 +150,13 @@ def terms(c: Array, q: Array, dq: Array) -> tuple[Array, Array, Array, Array, Ar
 
 
 @register_jitable
-def joint_terms(c: Array, q: Array, dq: Array) -> tuple[Array, Array, Array, Array]:
-    """``(M, C, F, g)`` at ``(q, dq)``: what the plant, Eq. (1), needs."""
-    return mass_matrix(c, q), coriolis_matrix(c, q, dq), friction_matrix(c), gravity(c, q)
+def joint_terms(c: Array, q: Array, dq: Array) -> tuple[Array, Array, Array, Array, Array]:
+    """``(M, C, F, g, f)`` at ``(q, dq)``: what the plant, Eq. (1), needs.
+
+    ``f`` is the friction outside Assumption 1 (:func:`friction_torque`), zero unless set.
+    """
+    return (mass_matrix(c, q), coriolis_matrix(c, q, dq), friction_matrix(c), gravity(c, q),
+            friction_torque(c, dq))
 
 
 @register_jitable
@@ -153,6 +199,14 @@ class Planar2:
         Back-EMF constants [V s/rad].
     g0 : float
         Gravity acceleration along ``-y`` [m/s^2].
+    F_c1, F_c2, F_s1, F_s2, v_s, v_eps : float
+        Joint friction outside Assumption 1 (:mod:`armsync.models.friction`): Coulomb
+        levels [N m], Stribeck static levels [N m] and velocity [rad/s] (``v_s = 0``:
+        no Stribeck peak), and the smoothing velocity of the sign [rad/s]. Zero by
+        default; only the plant feels them (the paper's law has no term for them).
+    m_p, d_p, I_p : float
+        A payload at the tip: mass [kg], centre of mass beyond the tip along link 2 [m],
+        inertia about its centre of mass [kg m^2]. It is lumped into link 2.
     drive : {"voltage", "torque"}
         ``"voltage"``: joint viscous friction ``k_r^2 (F_m + k_t k_v / R_a)`` (the
         back-EMF damping of a voltage-driven motor, [2]_ Sect. 6.7); ``"torque"``:
@@ -184,6 +238,15 @@ class Planar2:
     k_v1: float = 2.0
     k_v2: float = 2.0
     g0: float = 9.81
+    F_c1: float = 0.0
+    F_c2: float = 0.0
+    F_s1: float = 0.0
+    F_s2: float = 0.0
+    v_s: float = 0.0
+    v_eps: float = 0.01
+    m_p: float = 0.0
+    d_p: float = 0.0
+    I_p: float = 0.0
     drive: Drive = "voltage"
     coeffs: Array = field(init=False, repr=False, compare=False)
 
@@ -208,17 +271,30 @@ class Planar2:
                 raise ValueError("Planar2.m_l1: the masses and inertias give a mass matrix that "
                                  f"is not positive definite (at q2 = {q2:.3g} rad)")
 
+    def link2_with_payload(self) -> tuple[float, float, float]:
+        """``(mass, centre of mass from joint 2, inertia about it)`` of link 2 + payload."""
+        m2 = self.m_l2 + self.m_p
+        if self.m_p == 0.0 or m2 == 0.0:
+            return self.m_l2, self.l2, self.I_l2 + self.I_p
+        r_p = self.a2 + self.d_p
+        l2 = (self.m_l2 * self.l2 + self.m_p * r_p) / m2
+        I2 = (self.I_l2 + self.m_l2 * (self.l2 - l2) ** 2 + self.I_p
+              + self.m_p * (r_p - l2) ** 2)  # parallel axes
+        return m2, l2, I2
+
     def _pack(self) -> Array:
-        a1, a2, l1, l2 = self.a1, self.a2, self.l1, self.l2
-        b11 = (self.I_l1 + self.m_l1 * l1**2 + self.k_r1**2 * self.I_m1 + self.I_l2
-               + self.m_l2 * (a1**2 + l2**2) + self.I_m2 + self.m_m2 * a1**2)
-        b12 = self.I_l2 + self.m_l2 * l2**2 + self.k_r2 * self.I_m2
-        b22 = self.I_l2 + self.m_l2 * l2**2 + self.k_r2**2 * self.I_m2
-        mla = self.m_l2 * a1 * l2
-        g1 = (self.m_l1 * l1 + self.m_m2 * a1 + self.m_l2 * a1) * self.g0
-        g2 = self.m_l2 * l2 * self.g0
+        a1, a2, l1 = self.a1, self.a2, self.l1
+        m_l2, l2, I_l2 = self.link2_with_payload()
+        b11 = (self.I_l1 + self.m_l1 * l1**2 + self.k_r1**2 * self.I_m1 + I_l2
+               + m_l2 * (a1**2 + l2**2) + self.I_m2 + self.m_m2 * a1**2)
+        b12 = I_l2 + m_l2 * l2**2 + self.k_r2 * self.I_m2
+        b22 = I_l2 + m_l2 * l2**2 + self.k_r2**2 * self.I_m2
+        mla = m_l2 * a1 * l2
+        g1 = (self.m_l1 * l1 + self.m_m2 * a1 + m_l2 * a1) * self.g0
+        g2 = m_l2 * l2 * self.g0
         f1, f2 = self.joint_friction()
-        c = np.array([a1, a2, b11, b12, b22, mla, g1, g2, f1, f2], dtype=float)
+        c = np.array([a1, a2, b11, b12, b22, mla, g1, g2, f1, f2, self.F_c1, self.F_c2,
+                      self.F_s1, self.F_s2, self.v_s, self.v_eps], dtype=float)
         c.setflags(write=False)
         return c
 
@@ -233,6 +309,18 @@ class Planar2:
     def n(self) -> int:
         """Number of joints (2)."""
         return 2
+
+    def dynamic_parameters(self) -> Array:
+        """``theta`` of :func:`regressor`: the values of :data:`PARAMETERS` (a copy)."""
+        return np.array(self.coeffs[2:12])
+
+    def regressor(self, q: Array, dq: Array, v: Array, a: Array) -> tuple[Array, Array]:
+        """``(Y, known)`` of :func:`regressor` at this state."""
+        return regressor(self.coeffs, q, dq, v, a)
+
+    def friction_torque(self, dq: Array) -> Array:
+        """Coulomb and Stribeck joint friction at ``dq`` (:func:`friction_torque`)."""
+        return friction_torque(self.coeffs, dq)
 
     def fk(self, q: Array) -> Array:
         """Tip position ``x = d(q)``, Eq. (5)."""
