@@ -21,7 +21,8 @@ from armsync.result import Result
 def torque_drive_runs() -> dict[str, Result]:
     sc = armsync.load_scenario("paper-torque-drive")
     return {law: armsync.simulate(dataclasses.replace(sc, follower_control=dataclasses.replace(
-        sc.follower_control, law=law))) for law in FOLLOWER_LAWS}
+        sc.follower_control, law=law))) for law in FOLLOWER_LAWS
+        if law != "adaptive"}  # (sampled only: tests/test_model_error.py)
 
 
 def test_feed_forward_shrinks_the_torque_drive_lag(torque_drive_runs: dict[str, Result]

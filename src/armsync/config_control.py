@@ -18,8 +18,7 @@ import numpy as np
 
 from armsync.models.base import ArmModel, Array
 
-
-#: The adaptive law's reference acceleration: the follower law whose (24)-(25) it takes.
+#: The adaptive law's reference acceleration: the follower law whose Eq. 24-25 it takes.
 FEEDFORWARD = {"none": "paper", "virtual": "virtual-ff", "oracle": "oracle-ff"}
 
 
@@ -127,8 +126,9 @@ def drawn_error(follower: ArmModel, size: float, seed: int) -> dict[str, Any]:
     """
     rng = np.random.default_rng(seed)
     if hasattr(follower, "mass_scale"):
-        names = [str(follower.model.names[j]) for j in range(1, follower.model.njoints)]
-        base = follower.mass_scale  # type: ignore[attr-defined]
+        model: Any = follower.model  # type: ignore[attr-defined]
+        names = [str(model.names[j]) for j in range(1, model.njoints)]
+        base = follower.mass_scale
         return {"mass_scale": {name: (base.get(name, 1.0) if isinstance(base, dict) else base)
                                * (1.0 + rng.uniform(-size, size)) for name in names}}
     return {name: getattr(follower, name) * (1.0 + rng.uniform(-size, size))

@@ -79,8 +79,7 @@ class Sweep:
     digest: str
 
 
-def _set(raw: dict[str, Any], dotted: str, value: Any) -> None:
-    """``raw[a][b]... = value`` for ``dotted = "a.b..."`` (nested tables copied, not shared)."""
+def _set(raw: dict[str, Any], dotted: str, value: Any) -> None:  # nested tables are copied
     *tables, field = dotted.split(".")
     node = raw
     for name in tables:
@@ -388,7 +387,6 @@ def summary(rows: list[dict[str, Any]]) -> str:
 def builtin_sweeps() -> list[str]:
     """Names of the built-in example sweeps."""
     from importlib import resources
-
     return sorted(f.name.removesuffix(".toml") for f in resources.files("armsync.sweeps")
                   .iterdir() if f.name.endswith(".toml"))
 
@@ -396,7 +394,6 @@ def builtin_sweeps() -> list[str]:
 def builtin_sweep_path(name: str) -> Path:
     """Path of a built-in sweep file."""
     from importlib import resources
-
     return Path(str(resources.files("armsync.sweeps").joinpath(f"{name}.toml")))
 
 

@@ -140,7 +140,7 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
         tau, dq_v, dz, dx_v, e_v, e, s, dy_v, ddy_v = sync_law(P, q_v, z, x_m, x_v, J_v, x,
                                                                dx, J, M_x, C_x, F_x, g_x, dx_m)
         dtheta = scale(0.0, theta)
-        if P["law"] == ADAPTIVE:  # (A1)-(A2) in place of (28)
+        if P["law"] == ADAPTIVE:  # (A1)-(A2) in place of Eq. 28
             dq_r, ddq_r = joint_reference(J_inv, dJ, dy_v, ddy_v)
             Y, known = regressor(c, q, dq, dq_r, ddq_r)
             tau, dtheta = adaptive_law(P, Y, known, theta, J, J_inv, s, e)
