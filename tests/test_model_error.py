@@ -231,3 +231,58 @@ base = "paper-torque-drive"
     points = sorted((tmp_path / "out" / "points").glob("*.json"))
     assert len(points) == 8
     assert {json.loads(p.read_text())["status"] for p in points} >= {"ok", "singular"}
+
+
+@pytest.mark.parametrize("extra", [20.0, 80.0])
+def test_ode_and_mujoco_plants_agree_on_coulomb_friction_and_payload(extra: float) -> None:
+    # gravity compensated, `extra` N m more: 20 stays below the Coulomb levels, 80 slides
+    from armsync.plants import MujocoPlant, OdePlant, planar2_mjcf
+
+    arm = Planar2(a1=1.2, a2=1.2, drive="torque", F_c1=50.0, F_c2=30.0, v_eps=1e-3, m_p=10.0,
+                  d_p=0.1, I_p=0.5)
+    q0 = np.array([0.3, 1.2])
+    ode = OdePlant(arm, q0, np.zeros(2), 10)
+    mj = MujocoPlant(planar2_mjcf(arm, 1e-4, "RK4"), q0, np.zeros(2), "follower")
+    for _ in range(1000):
+        ode.step(arm.gravity(ode.q) + extra, 1e-3)
+        mj.step(arm.gravity(mj.q) + extra, 1e-3)
+    if extra < 30.0:
+        assert np.max(np.abs(ode.q - q0)) < 2e-3 and np.max(np.abs(mj.q - q0)) < 2e-3
+    else:
+        assert ode.q[1] - q0[1] > 0.4
+        np.testing.assert_allclose(mj.q - q0, ode.q - q0, atol=2e-3)
+        np.testing.assert_allclose(mj.dq, ode.dq, rtol=0.05, atol=5e-3)
+
+
+def test_mujoco_plant_refuses_a_stribeck_peak() -> None:
+    with pytest.raises(ScenarioError, match=r"follower\.v_s"):
+        _scenario("paper-mujoco", follower={"F_c1": 5.0, "F_s1": 8.0, "v_s": 0.1})
+
+
+def test_urdf_adaptive_law_runs_on_pinocchio_regressor() -> None:
+    def ur(law: str, gamma: Any) -> Any:
+        raw = resolve("ur5-to-ur10")
+        raw["simulation"] = {**raw.get("simulation", {}), "mode": "sampled", "t_end": 1.0}
+        raw["follower_control"] = {**raw["follower_control"], "law": law,
+                                   "model": {"mass_scale": 1.2},
+                                   "adaptation": {"gamma": gamma}}
+        return simulate(from_dict(raw))
+
+    paper, frozen, adaptive = ur("paper", 0.0), ur("adaptive", 0.0), ur("adaptive", 0.1)
+    np.testing.assert_allclose(frozen["tau"], paper["tau"], rtol=1e-7, atol=1e-6)
+    assert adaptive.status == "ok" and adaptive["theta_hat"].shape[1] == 60
+    assert not np.allclose(adaptive["theta_hat"][-1], adaptive["theta_hat"][0])
+
+
+@pytest.mark.parametrize("law", ["paper", "adaptive"])
+def test_lyapunov_derivative_with_a_wrong_model_matches_the_run(law: str) -> None:
+    # (30) with the model-error term s_q^T (tau - tau*), plus V_theta for the adaptive law
+    from armsync.analysis.lyapunov import lyapunov_along
+
+    res = simulate(_scenario(law=law, model=HEAVIER, follower_control={"Lambda": 1.0}))
+    L = lyapunov_along(res)
+    w = (res.t > 1.0) & (res.t < 29.0)
+    scale = np.max(np.abs(L.dV_e_numeric[w]))
+    assert np.max(np.abs(L.dV_e - L.dV_e_numeric)[w]) < 5e-3 * scale
+    assert np.median(np.abs(L.dV_e - L.dV_e_numeric)[w]) < 1e-5 * scale
+    assert (L.V_theta is None) == (law == "paper")

@@ -93,12 +93,16 @@ def planar2_mjcf(p: Planar2, timestep: float, integrator: str) -> str:
     """MJCF of the two-link arm: hinges about z, gravity along -y, damping = friction.
 
     Link 1 and motor 2 (mass ``m_m2`` and rotor ``I_m2`` at ``a1``) form one rigid
-    inertia; the reflected rotor inertias ``k_r^2 I_m`` are the joints' armature.
+    inertia; the reflected rotor inertias ``k_r^2 I_m`` are the joints' armature; link 2
+    carries the payload (:meth:`Planar2.link2_with_payload`); the Coulomb levels
+    ``F_c`` are MuJoCo's ``frictionloss`` (a Stribeck peak has no MuJoCo equivalent:
+    the scenario refuses it on this plant).
     """
     m1 = p.m_l1 + p.m_m2
     c1 = (p.m_l1 * p.l1 + p.m_m2 * p.a1) / m1
     i1 = p.I_l1 + p.m_l1 * (p.l1 - c1) ** 2 + p.I_m2 + p.m_m2 * (p.a1 - c1) ** 2
     f1, f2 = p.joint_friction()
+    m2, l2, I2 = p.link2_with_payload()
 
     def inertial(pos: float, mass: float, izz: float) -> str:
         izz = max(izz, 1e-9)
@@ -109,10 +113,10 @@ def planar2_mjcf(p: Planar2, timestep: float, integrator: str) -> str:
         f'<mujoco model="planar2"><option timestep="{timestep!r}" integrator="{integrator}" '
         f'gravity="0 {-p.g0!r} 0"/><worldbody><body name="link1">'
         f'<joint name="j1" type="hinge" axis="0 0 1" damping="{f1!r}" '
-        f'armature="{p.k_r1**2 * p.I_m1!r}"/>{inertial(c1, m1, i1)}'
+        f'frictionloss="{p.F_c1!r}" armature="{p.k_r1**2 * p.I_m1!r}"/>{inertial(c1, m1, i1)}'
         f'<body name="link2" pos="{p.a1!r} 0 0"><joint name="j2" type="hinge" axis="0 0 1" '
-        f'damping="{f2!r}" armature="{p.k_r2**2 * p.I_m2!r}"/>'
-        f'{inertial(p.l2, p.m_l2, p.I_l2)}</body></body></worldbody>'
+        f'damping="{f2!r}" frictionloss="{p.F_c2!r}" armature="{p.k_r2**2 * p.I_m2!r}"/>'
+        f'{inertial(l2, m2, I2)}</body></body></worldbody>'
         '<actuator><motor joint="j1"/><motor joint="j2"/></actuator></mujoco>')
 
 
