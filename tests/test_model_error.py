@@ -202,7 +202,7 @@ def test_estimates_converge_on_an_exciting_path() -> None:
         t = k * 1e-3
         tau = ctl.command(t, q_m(t), q, dq, sc.leader.jacobian(q_m(t)) @ dq_m(t)).copy()
         q, dq = (np.array(v) for v in fast.plant_rk4(c_p, q, dq, tau, 1e-3, 2))
-    rel = np.abs(ctl.state[0]["theta"][:8] - true) / true
+    rel = np.abs(ctl.theta_hat[:8] - true) / true
     assert np.max(np.abs(start - true) / true) > 0.17
     assert np.max(rel) < 0.08 and np.median(rel) < 0.02
 

@@ -119,6 +119,11 @@ class SyncController:
         return np.array(self.state[0]["q_v"])
 
     @property
+    def theta_hat(self) -> Array:
+        """The adaptive law's parameter estimate (a copy; ``theta_0`` for the other laws)."""
+        return np.array(self.state[0]["theta"])
+
+    @property
     def z(self) -> Array:
         """The integral state ``z`` of Eq. (11) (a copy)."""
         return np.array(self.state[0]["z"])

@@ -175,6 +175,7 @@ def robustness_figure(table: Sequence[dict[str, Any]], title: str) -> Figure:
                              sharey=True)
     laws = sorted({t["law"] for t in table})
     colours = dict(zip(laws, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
+    markers = dict(zip(laws, "osv^D", strict=False))  # overlapping laws stay visible
     for ax, (drive, lam) in zip(axes[0], panels, strict=True):
         for law in laws:
             for payload in sorted({t["payload_kg"] for t in table}):
@@ -186,8 +187,8 @@ def robustness_figure(table: Sequence[dict[str, Any]], title: str) -> Figure:
                     continue
                 x = [100 * t["error"] for t in rows]
                 y = [t["rms_median_m"] for t in rows]
-                ax.plot(x, y, "-" if payload == 0 else "--", marker="o", ms=3,
-                        color=colours[law],
+                ax.plot(x, y, "-" if payload == 0 else "--", marker=markers[law], ms=4,
+                        mfc="none", color=colours[law],
                         label=f"{law}" + (f", +{payload:g} kg" if payload else ""))
                 bad = [(xi, yi) for xi, yi, t in zip(x, y, rows, strict=True)
                        if t["completed"] < t["runs"]]
