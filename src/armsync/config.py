@@ -346,9 +346,9 @@ class Scenario:
         if self.plant.backend == "mujoco":
             if not (isinstance(self.leader, Planar2) and isinstance(self.follower, Planar2)):
                 raise ValueError("plant.backend: 'mujoco' is generated for two-link arms only")
-            for arm_name, arm in (("leader", self.leader), ("follower", self.follower)):
-                if arm.v_s > 0 and (arm.F_s1, arm.F_s2) != (arm.F_c1, arm.F_c2):
-                    raise ValueError(f"{arm_name}.v_s: MuJoCo's frictionloss is Coulomb only; "
+            for side, p2 in (("leader", self.leader), ("follower", self.follower)):
+                if p2.v_s > 0 and (p2.F_s1, p2.F_s2) != (p2.F_c1, p2.F_c2):
+                    raise ValueError(f"{side}.v_s: MuJoCo's frictionloss is Coulomb only; "
                                      "a Stribeck peak needs plant.backend = 'ode'")
             ratio = 1.0 / fs / self.plant.timestep
             if abs(ratio - round(ratio)) > 1e-9 * ratio:
