@@ -230,6 +230,9 @@ base = "paper-torque-drive"
     assert breaks["paper"] == "30%"  # the torque-drive paper law goes singular
     points = sorted((tmp_path / "out" / "points").glob("*.json"))
     assert len(points) == 8
+    assert main(["report", str(tmp_path / "out")]) == 0  # the sweep's page shows the figure
+    page = (tmp_path / "out" / "report.html").read_text()
+    assert "robustness.png" in page and page.count("data:image/png;base64,") >= 1
     assert {json.loads(p.read_text())["status"] for p in points} >= {"ok", "singular"}
 
 
@@ -286,3 +289,22 @@ def test_lyapunov_derivative_with_a_wrong_model_matches_the_run(law: str) -> Non
     assert np.max(np.abs(L.dV_e - L.dV_e_numeric)[w]) < 5e-3 * scale
     assert np.median(np.abs(L.dV_e - L.dV_e_numeric)[w]) < 1e-5 * scale
     assert (L.V_theta is None) == (law == "paper")
+
+
+def test_ode_and_mujoco_plants_stop_at_a_joint_limit() -> None:
+    from armsync.plants import MujocoPlant, OdePlant, planar2_mjcf
+
+    arm = Planar2(a1=1.2, a2=1.2, drive="torque", q2_max=1.5, q1_min=-1.0)
+    q0, push = np.array([0.3, 1.2]), np.array([0.0, 200.0])
+    ode = OdePlant(arm, q0, np.zeros(2), 10)
+    mj = MujocoPlant(planar2_mjcf(arm, 1e-4, "RK4"), q0, np.zeros(2), "follower")
+    for _ in range(2000):
+        ode.step(arm.gravity(ode.q) + push, 1e-3)
+        mj.step(arm.gravity(mj.q) + push, 1e-3)
+    for plant in (ode, mj):
+        assert plant.q[1] == pytest.approx(1.5, abs=3e-3) and abs(plant.dq[1]) < 1e-3
+    assert ode.q[1] - 1.5 == pytest.approx(200.0 / arm.k_limit, rel=0.05)  # the spring
+    np.testing.assert_allclose(mj.q, ode.q, atol=3e-3)
+    free = fast.plant_rk4(Planar2(a1=1.2, a2=1.2, drive="torque").coeffs, q0, np.zeros(2),
+                          arm.gravity(q0) + push, 2.0, 4000)
+    assert free[0][1] > 1.7  # without the stop the joint goes on

@@ -8,6 +8,7 @@ import pytest
 
 from armsync.models.friction import friction_vector
 from armsync.models.pinocchio_arm import PinocchioArm
+from tests.test_models import christoffel_C
 
 #: The regressor and RNEA are two evaluations of the same model: round-off only
 #: (measured <= 4e-15 relative on the UR5).
@@ -32,21 +33,6 @@ def random_state(rng: np.random.Generator, n: int) -> tuple[np.ndarray, ...]:
 def assert_close(actual: np.ndarray, expected: np.ndarray, rtol: float, atol: float) -> None:
     np.testing.assert_allclose(actual, expected, rtol=rtol,
                                atol=atol * max(1.0, float(np.max(np.abs(expected)))))
-
-
-def christoffel_fd(arm: PinocchioArm, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-    """Christoffel ``C`` from finite differences of ``M``: an oracle independent of the regressor.
-
-    ``C_ij = sum_k 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) dq_k``.
-    """
-    n = arm.n
-    dM = np.empty((n, n, n))  # dM[k] = dM/dq_k
-    for k in range(n):
-        e = np.zeros(n)
-        e[k] = FD_STEP
-        dM[k] = (arm.mass_matrix(q + e) - arm.mass_matrix(q - e)) / (2 * FD_STEP)
-    return 0.5 * (np.einsum("kij,k->ij", dM, dq) + np.einsum("jik,k->ij", dM, dq)
-                  - np.einsum("ijk,k->ij", dM, dq))
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +70,7 @@ def test_regressor_has_the_christoffel_coriolis_matrix(ur5: PinocchioArm) -> Non
         assert_close(Y @ theta + known - FRICTION * v - g, C_chr @ v, REGRESSOR_RTOL,
                      REGRESSOR_ATOL)
         # Christoffel symbols of M by finite differences, and the full Slotine-Li form
-        assert_close(C_chr, christoffel_fd(ur5, q, dq), FD_RTOL, FD_RTOL)
+        assert_close(C_chr, christoffel_C(ur5, q, dq), FD_RTOL, FD_RTOL)
         Y, known = ur5.regressor(q, dq, v, a)
         expected = ur5.mass_matrix(q) @ a + C_chr @ v + FRICTION * v + g
         assert_close(Y @ theta + known, expected, REGRESSOR_RTOL, REGRESSOR_ATOL)

@@ -96,7 +96,8 @@ def planar2_mjcf(p: Planar2, timestep: float, integrator: str) -> str:
     inertia; the reflected rotor inertias ``k_r^2 I_m`` are the joints' armature; link 2
     carries the payload (:meth:`Planar2.link2_with_payload`); the Coulomb levels
     ``F_c`` are MuJoCo's ``frictionloss`` (a Stribeck peak has no MuJoCo equivalent:
-    the scenario refuses it on this plant).
+    the scenario refuses it on this plant); the joint stops are MuJoCo's soft ``range``
+    limits with its default impedance (the ODE plant's are a spring-damper).
     """
     m1 = p.m_l1 + p.m_m2
     c1 = (p.m_l1 * p.l1 + p.m_m2 * p.a1) / m1
@@ -104,18 +105,27 @@ def planar2_mjcf(p: Planar2, timestep: float, integrator: str) -> str:
     f1, f2 = p.joint_friction()
     m2, l2, I2 = p.link2_with_payload()
 
+    def stop(lo: float, hi: float) -> str:  # MuJoCo's soft limit (its default impedance);
+        if not (math.isfinite(lo) or math.isfinite(hi)):  # a missing side: far away, as
+            return ""  # MuJoCo's range takes no inf
+        lo, hi = max(lo, -1e6), min(hi, 1e6)
+        return f' limited="true" range="{lo!r} {hi!r}"'
+
     def inertial(pos: float, mass: float, izz: float) -> str:
         izz = max(izz, 1e-9)
         return (f'<inertial pos="{pos!r} 0 0" mass="{mass!r}" '
                 f'diaginertia="{izz!r} {izz!r} {izz!r}"/>')
 
     return (
-        f'<mujoco model="planar2"><option timestep="{timestep!r}" integrator="{integrator}" '
+        '<mujoco model="planar2"><compiler angle="radian"/>'
+        f'<option timestep="{timestep!r}" integrator="{integrator}" '
         f'gravity="0 {-p.g0!r} 0"/><worldbody><body name="link1">'
         f'<joint name="j1" type="hinge" axis="0 0 1" damping="{f1!r}" '
-        f'frictionloss="{p.F_c1!r}" armature="{p.k_r1**2 * p.I_m1!r}"/>{inertial(c1, m1, i1)}'
+        f'frictionloss="{p.F_c1!r}" armature="{p.k_r1**2 * p.I_m1!r}"'
+        f'{stop(p.q1_min, p.q1_max)}/>{inertial(c1, m1, i1)}'
         f'<body name="link2" pos="{p.a1!r} 0 0"><joint name="j2" type="hinge" axis="0 0 1" '
-        f'damping="{f2!r}" frictionloss="{p.F_c2!r}" armature="{p.k_r2**2 * p.I_m2!r}"/>'
+        f'damping="{f2!r}" frictionloss="{p.F_c2!r}" armature="{p.k_r2**2 * p.I_m2!r}"'
+        f'{stop(p.q2_min, p.q2_max)}/>'
         f'{inertial(l2, m2, I2)}</body></body></worldbody>'
         '<actuator><motor joint="j1"/><motor joint="j2"/></actuator></mujoco>')
 

@@ -124,11 +124,15 @@ def arm_dynamics(arm: ArmModel, q: Array, dq: Array) -> tuple[Array, ...]:
 def arm_joint_dynamics(arm: ArmModel, q: Array, dq: Array) -> tuple[Array, ...]:
     """``(M, C, F, g, f)`` of any model: what its plant, Eq. (1), needs (no kinematics).
 
-    ``f`` is the joint friction outside Assumption 1 (``arm.friction_torque(dq)``, zero
-    for a model without it): the plant subtracts it from the motor torque.
+    ``f`` is what the plant feels beyond (1): the joint friction outside Assumption 1
+    (``arm.friction_torque(dq)``) and the joint stops (``arm.stop_torque(q, dq)``), each
+    zero for a model without it. The plant subtracts it from the motor torque.
     """
     friction = getattr(arm, "friction_torque", None)
+    stops = getattr(arm, "stop_torque", None)
     f = np.zeros(len(dq)) if friction is None else friction(dq)
+    if stops is not None:
+        f = f + stops(q, dq)
     return (arm.mass_matrix(q), arm.coriolis_matrix(q, dq), arm.friction_matrix(q),
             arm.gravity(q), f)
 

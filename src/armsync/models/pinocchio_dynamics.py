@@ -58,12 +58,17 @@ def per_joint(value: Any, n: int, name: str) -> Array:
     return arr
 
 
+def _as_float(value: Any) -> float:
+    """``float(value)``, or NaN for anything that is not a number."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
+
+
 def nonnegative(value: Any, name: str) -> float:
     """``value`` as one finite float >= 0, else a ValueError starting with ``name``."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        x = math.nan
+    x = _as_float(value)
     if not math.isfinite(x) or x < 0.0:
         raise ValueError(f"{name}: expected one finite number >= 0, got {value!r}")
     return x
@@ -108,10 +113,7 @@ def load_chain(path: Path, locked: dict[str, float], urdf: str) -> Any:
 
 
 def _factor(value: Any, what: str) -> float:
-    try:
-        k = float(value)
-    except (TypeError, ValueError):
-        k = math.nan
+    k = _as_float(value)
     if not math.isfinite(k) or k <= 0.0:
         raise ValueError(f"mass_scale: {what} must be a finite number > 0, got {value!r}")
     return k

@@ -25,19 +25,17 @@ from dataclasses import dataclass, field, fields
 from typing import ClassVar, Literal
 
 import numpy as np
-from numba.extending import overload, register_jitable
+from numba.extending import register_jitable
 
 from armsync.linalg import mat22, vec2
 from armsync.models.base import Array
-from armsync.models.friction import coulomb_stribeck, smooth_sign
+from armsync.models.planar2_plant import friction_torque, limit_torque, regressor
 
 Drive = Literal["voltage", "torque"]
 
 # Indices into the packed coefficient vector used by the pure functions below.
 _A1, _A2, _B11, _B12, _B22, _MLA, _G1, _G2, _F1, _F2 = range(10)
-_FC1, _FC2, _FS1, _FS2, _VS, _EPS = range(10, 16)
-#: The dynamic parameters ``theta = c[2:12]`` the regressor multiplies, by name.
-PARAMETERS = ("B11", "B12", "B22", "MLA", "G1", "G2", "F1", "F2", "F_c1", "F_c2")
+_LIMITS = ("q1_min", "q1_max", "q2_min", "q2_max")  # joint positions: any sign, +-inf
 
 
 @register_jitable
@@ -100,42 +98,6 @@ def friction_matrix(c: Array) -> Array:
 
 
 @register_jitable
-def friction_torque(c: Array, dq: Array) -> Array:
-    """Coulomb and Stribeck joint friction (:mod:`armsync.models.friction`), plant only."""
-    return vec2(coulomb_stribeck(c[_FC1], c[_FS1], c[_VS], c[_EPS], dq[0]),
-                coulomb_stribeck(c[_FC2], c[_FS2], c[_VS], c[_EPS], dq[1]))
-
-
-def rows2(r1: tuple[float, ...], r2: tuple[float, ...]) -> Array:
-    """The matrix with rows ``r1``, ``r2`` (a tuple of tuples when compiled)."""
-    return np.array((r1, r2))
-
-
-@overload(rows2)
-def _rows2(r1, r2):  # noqa: ANN001, ANN202
-    return lambda r1, r2: (r1, r2)
-
-
-@register_jitable
-def regressor(c: Array, q: Array, dq: Array, v: Array, a: Array) -> tuple[Array, Array]:
-    """``(Y, known)``: ``Y theta + known = M a + C(q, dq) v + F v + g + F_c sgn(dq)``.
-
-    The Slotine-Li regressor [3]_ of the parameters :data:`PARAMETERS` (``c[2:12]``),
-    with the Christoffel ``C`` of :func:`coriolis_matrix` and the Coulomb level's
-    smooth sign of :func:`friction_torque`; the Stribeck peak is not linear in its
-    parameters and is left out. Nothing is known beyond ``theta``: ``known = 0``.
-    """
-    c2, s2 = math.cos(q[1]), math.sin(q[1])
-    c1, c12 = math.cos(q[0]), math.cos(q[0] + q[1])
-    sg1, sg2 = smooth_sign(dq[0], c[_EPS]), smooth_sign(dq[1], c[_EPS])
-    y1 = 2.0 * c2 * a[0] + c2 * a[1] - s2 * (dq[1] * v[0] + (dq[0] + dq[1]) * v[1])
-    y2 = c2 * a[0] + s2 * dq[0] * v[0]
-    Y = rows2((a[0], a[1], 0.0, y1, c1, c12, v[0], 0.0, sg1, 0.0),
-              (0.0, a[0], a[1], y2, 0.0, c12, 0.0, v[1], 0.0, sg2))
-    return Y, vec2(0.0, 0.0)
-
-
-@register_jitable
 def kinematics(c: Array, q: Array) -> tuple[Array, Array]:
     """``(x, J)`` at ``q``: what the virtual manipulator needs of the leader."""
     return fk(c, q), jacobian(c, q)
@@ -153,10 +115,12 @@ def terms(c: Array, q: Array, dq: Array) -> tuple[Array, Array, Array, Array, Ar
 def joint_terms(c: Array, q: Array, dq: Array) -> tuple[Array, Array, Array, Array, Array]:
     """``(M, C, F, g, f)`` at ``(q, dq)``: what the plant, Eq. (1), needs.
 
-    ``f`` is the friction outside Assumption 1 (:func:`friction_torque`), zero unless set.
+    ``f`` is what the plant feels beyond (1): the friction outside Assumption 1
+    (:func:`friction_torque`) and the joint stops (:func:`limit_torque`), zero unless set.
     """
+    f1, f2 = friction_torque(c, dq), limit_torque(c, q, dq)
     return (mass_matrix(c, q), coriolis_matrix(c, q, dq), friction_matrix(c), gravity(c, q),
-            friction_torque(c, dq))
+            vec2(f1[0] + f2[0], f1[1] + f2[1]))
 
 
 @register_jitable
@@ -207,6 +171,9 @@ class Planar2:
     m_p, d_p, I_p : float
         A payload at the tip: mass [kg], centre of mass beyond the tip along link 2 [m],
         inertia about its centre of mass [kg m^2]. It is lumped into link 2.
+    q1_min, q1_max, q2_min, q2_max : float
+        Joint stops [rad] (``-inf``/``inf``: none), felt by the plant only: a spring
+        ``k_limit`` [N m/rad] and damper ``d_limit`` [N m s/rad] beyond them.
     drive : {"voltage", "torque"}
         ``"voltage"``: joint viscous friction ``k_r^2 (F_m + k_t k_v / R_a)`` (the
         back-EMF damping of a voltage-driven motor, [2]_ Sect. 6.7); ``"torque"``:
@@ -247,6 +214,12 @@ class Planar2:
     m_p: float = 0.0
     d_p: float = 0.0
     I_p: float = 0.0
+    q1_min: float = -math.inf
+    q1_max: float = math.inf
+    q2_min: float = -math.inf
+    q2_max: float = math.inf
+    k_limit: float = 1e5
+    d_limit: float = 1e3
     drive: Drive = "voltage"
     coeffs: Array = field(init=False, repr=False, compare=False)
 
@@ -257,6 +230,10 @@ class Planar2:
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ValueError(f"Planar2.{f.name}: expected a number, got {value!r}")
+            if f.name in _LIMITS:
+                if math.isnan(value):
+                    raise ValueError(f"Planar2.{f.name}: must be a number or +-inf")
+                continue
             if not math.isfinite(value):
                 raise ValueError(f"Planar2.{f.name}: must be finite, got {value!r}")
             if f.name in ("a1", "a2", "R_a1", "R_a2") and value <= 0.0:
@@ -265,6 +242,9 @@ class Planar2:
                 raise ValueError(f"Planar2.{f.name}: must be >= 0, got {value!r}")
         if self.drive not in ("voltage", "torque"):
             raise ValueError(f"Planar2.drive: expected 'voltage' or 'torque', got {self.drive!r}")
+        for j in (1, 2):
+            if not getattr(self, f"q{j}_min") < getattr(self, f"q{j}_max"):
+                raise ValueError(f"Planar2.q{j}_max: must be > q{j}_min")
         object.__setattr__(self, "coeffs", self._pack())
         for q2 in np.linspace(0.0, 2.0 * math.pi, 73):
             if np.min(np.linalg.eigvalsh(self.mass_matrix(np.array([0.0, q2])))) <= 0.0:
@@ -294,7 +274,8 @@ class Planar2:
         g2 = m_l2 * l2 * self.g0
         f1, f2 = self.joint_friction()
         c = np.array([a1, a2, b11, b12, b22, mla, g1, g2, f1, f2, self.F_c1, self.F_c2,
-                      self.F_s1, self.F_s2, self.v_s, self.v_eps], dtype=float)
+                      self.F_s1, self.F_s2, self.v_s, self.v_eps, self.q1_min, self.q1_max,
+                      self.q2_min, self.q2_max, self.k_limit, self.d_limit], dtype=float)
         c.setflags(write=False)
         return c
 
@@ -321,6 +302,10 @@ class Planar2:
     def friction_torque(self, dq: Array) -> Array:
         """Coulomb and Stribeck joint friction at ``dq`` (:func:`friction_torque`)."""
         return friction_torque(self.coeffs, dq)
+
+    def stop_torque(self, q: Array, dq: Array) -> Array:
+        """The joint stops' reaction at ``(q, dq)`` (:func:`limit_torque`)."""
+        return limit_torque(self.coeffs, q, dq)
 
     def fk(self, q: Array) -> Array:
         """Tip position ``x = d(q)``, Eq. (5)."""
