@@ -61,7 +61,8 @@ def dynamic_parameters(model: object) -> tuple[np.ndarray, np.ndarray, np.ndarra
     ``group``: :data:`INERTIA`, :data:`GRAVITY` or :data:`FRICTION` per parameter;
     ``coulomb``: which are Coulomb levels. A model without a regressor gives one zero.
     """
-    from armsync.models.planar2 import PARAMETERS, Planar2
+    from armsync.models.planar2 import Planar2
+    from armsync.models.planar2_plant import PARAMETERS
 
     get = getattr(model, "dynamic_parameters", None)
     if get is None:
