@@ -36,9 +36,9 @@ STEPS = 20_000
 BATCH = 64
 
 
-def step_times(name: str, safety: bool = True) -> tuple[float, float, str]:
+def step_times(name: str | armsync.Scenario, safety: bool = True) -> tuple[float, float, str]:
     """Median and p99 [us] of ``step()`` (with the safety layer) or of the bare law."""
-    sc = armsync.load_scenario(name)
+    sc = armsync.load_scenario(name) if isinstance(name, str) else name
     ctrl = SyncController(sc)
     q_m, _, _, _, q, _ = split_state(initial_state(sc), sc.leader.n)
     dq = np.full(sc.leader.n, 0.01)
@@ -188,6 +188,12 @@ def main() -> None:
             med, p99, backend = step_times(name, safety)
             rows.append((f"control step, {name} ({backend}), {what}: median / p99",
                          f"{med:.2f} / {p99:.2f} us"))
+    adaptive = dataclasses.replace(  # the adaptive law (issue 16) on the paper's arms
+        _replace(paper, mode="sampled"), follower_control=dataclasses.replace(
+            paper.follower_control, law="adaptive"))
+    med, p99, backend = step_times(adaptive, True)
+    rows.append((f"control step, paper, law = adaptive ({backend}), step(): median / p99",
+                 f"{med:.2f} / {p99:.2f} us"))
     rows.append(("first simulate() in a process, warm cache (load)", f"{first:.2f} s"))
     t_cont = wall(lambda: armsync.simulate(paper))
     t_samp = wall(lambda: armsync.simulate(sampled))

@@ -308,3 +308,28 @@ def test_ode_and_mujoco_plants_stop_at_a_joint_limit() -> None:
     free = fast.plant_rk4(Planar2(a1=1.2, a2=1.2, drive="torque").coeffs, q0, np.zeros(2),
                           arm.gravity(q0) + push, 2.0, 4000)
     assert free[0][1] > 1.7  # without the stop the joint goes on
+
+
+def test_compiled_adaptive_law_equals_the_numpy_one() -> None:
+    runs = {backend: simulate(_scenario(law="adaptive", model={"error": 0.3, "error_seed": 2},
+                                        simulation={"t_end": 2.0, "backend": backend},
+                                        follower={"F_c1": 5.0, "m_p": 3.0}))
+            for backend in ("numba", "numpy")}
+    np.testing.assert_allclose(runs["numba"]["tau"], runs["numpy"]["tau"], rtol=1e-9, atol=1e-7)
+    np.testing.assert_allclose(runs["numba"]["theta_hat"], runs["numpy"]["theta_hat"],
+                               rtol=1e-9, atol=1e-9)
+    assert not np.allclose(runs["numba"]["theta_hat"][-1], runs["numba"]["theta_hat"][0])
+
+
+def test_coulomb_levels_are_adapted_inside_their_bound() -> None:
+    unknown = {**HEAVIER, "F_c1": 0.0, "F_c2": 0.0}
+    sc = _scenario("paper-torque-drive", law="adaptive", model=unknown,
+                   adaptation={"friction_bound": 50.0}, follower={"F_c1": 20.0, "F_c2": 20.0},
+                   follower_control={"Lambda": 1.0})
+    res = simulate(sc)
+    coulomb = res["theta_hat"][:, 8:]
+    assert res.status == "ok" and np.all((coulomb >= 0.0) & (coulomb <= 50.0))
+    assert coulomb[-1, 0] > 1.0  # moves towards the plant's 20 N m (slowly, gamma = 0.01)
+    off = _scenario("paper-torque-drive", law="adaptive", model=unknown,
+                    follower={"F_c1": 20.0, "F_c2": 20.0}, follower_control={"Lambda": 1.0})
+    assert np.all(simulate(off)["theta_hat"][:, 8:] == 0.0)  # friction_bound 0: not adapted
