@@ -129,6 +129,10 @@ def test_drawn_model_error_is_reproducible_and_within_its_size() -> None:
     (None, {"gama": 1.0}, "sampled", "follower_control.adaptation.gama"),
     (None, {"bounds": [2.0, 3.0]}, "sampled", "follower_control.adaptation.bounds"),
     (None, {"feedforward": "yes"}, "sampled", "follower_control.adaptation.feedforward"),
+    (None, {"gamma": [0.1, 0.2]}, "sampled", "follower_control.adaptation.gamma"),
+    (None, {"gamma": -1.0}, "sampled", "follower_control.adaptation.gamma"),
+    (None, {"sigma": "a"}, "sampled", "follower_control.adaptation.sigma"),
+    ({"error_seed": -1}, None, "sampled", "follower_control.model.error_seed"),
     (None, None, "continuous", "follower_control.law"),
 ])
 def test_bad_model_and_adaptation_tables_name_the_field(model: Any, adaptation: Any, mode: str,

@@ -330,6 +330,10 @@ class Scenario:
             if not hasattr(self.controller_follower, "regressor"):
                 raise ValueError(f"follower_control.law: 'adaptive' needs a regressor, which "
                                  f"{type(self.follower).__name__} arms do not have")
+            p = len(self.controller_follower.dynamic_parameters())  # type: ignore[attr-defined]
+            if np.size(self.follower_control.adaptation.gamma) not in (1, 3, p):
+                raise ValueError(f"follower_control.adaptation.gamma: expected 1, 3 (inertia, "
+                                 f"gravity, friction) or {p} numbers (one per parameter)")
         n = self.leader.n
         for name in ("torque_limit", "torque_rate_limit"):
             size = np.atleast_1d(np.asarray(getattr(self.actuators, name))).size
