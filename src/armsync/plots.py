@@ -88,8 +88,10 @@ def save_figure(fig: Figure, path: Path, dpi: int = 120) -> Path:
 def lyapunov_figure(series: LyapunovSeries, title: str) -> Figure:
     """V_v, V_e, V (log scale) and their analytic derivatives against numerical ones."""
     fig, axes = plt.subplots(3, 2, figsize=(10, 8), sharex=True, squeeze=False)
+    adaptive = series.V_theta is not None  # V_e then holds V_theta of the adaptive law
     rows = (("V_v (13)", series.V_v, series.dV_v, series.dV_v_numeric, "(14)"),
-            ("V_e (29)", series.V_e, series.dV_e, series.dV_e_numeric, "(30)"),
+            ("V_e+V_theta (29)" if adaptive else "V_e (29)", series.V_e, series.dV_e,
+             series.dV_e_numeric, "(30) + (A2)" if adaptive else "(30)"),
             ("V (32)", series.V, series.dV, series.dV_numeric, "(35)"))
     for i, (name, V, dV, dVn, eq) in enumerate(rows):
         axes[i][0].semilogy(series.t, np.maximum(V, 1e-300), lw=1.0)
