@@ -9,10 +9,12 @@ Eq. (8), (10), (11), (19) and (21)-(28) of [1]_ once per sample:
     tau = ctrl.step(t, q_m_measured, q, dq)    # joint torques for the follower
 
 Between two calls the virtual state is advanced by forward Euler of (10)-(11) over the
-actual time difference of the two calls (so sampling jitter is handled). The torque
-array returned is owned by the controller and overwritten by the next call; copy it to
-keep it. For two-link arms the step is one compiled (numba) call on preallocated
-arrays, with no allocation; other arms use the numpy implementation of the same laws.
+actual time difference of the two calls (so sampling jitter is handled). Each call
+returns a fresh torque array, always finite (or raises :class:`NonFiniteCommand`). The
+inputs are checked once, here: ``t`` finite and never decreasing, every vector of the
+arms' size; a bad one raises :class:`ControllerInputError` naming it. For two-link arms
+the step is one compiled (numba) call; other arms use the numpy implementation of the
+same laws.
 The sampled-data simulator drives this same object (or, for two-link arms, the same
 compiled step inside its compiled loop). The ``oracle-ff`` law needs the true leader
 velocity, which a real controller does not have; :meth:`step` rejects it.
@@ -25,6 +27,7 @@ References
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -32,7 +35,7 @@ import numpy as np
 from armsync.backend import Backend, resolve_backend
 from armsync.config import Scenario
 from armsync.control.params import follower_params, initial_virtual_state
-from armsync.control.safety import new_watchdog
+from armsync.control.safety import REASONS, new_watchdog
 from armsync.control.sync import DIAGNOSTICS, NON_FINITE, make_follower_side
 from armsync.errors import InputError
 from armsync.models.base import Array, arm_dynamics, arm_kinematics
@@ -40,11 +43,28 @@ from armsync.models.base import Array, arm_dynamics, arm_kinematics
 #: The controller sample and command of the numpy path, for any pair of ArmModel objects.
 _, numpy_controller_step, numpy_command = make_follower_side(arm_kinematics, arm_dynamics)
 
-__all__ = ["DIAGNOSTICS", "Backend", "NonFiniteCommand", "SyncController", "resolve_backend"]
+__all__ = ["DIAGNOSTICS", "Backend", "ControllerInputError", "NonFiniteCommand",
+           "SyncController", "resolve_backend"]
 
 
 class NonFiniteCommand(RuntimeError):
     """The laws produced a non-finite torque; it is never sent (the message has the state)."""
+
+
+class ControllerInputError(InputError):
+    """An argument of :meth:`SyncController.command` is invalid; the message names it."""
+
+
+def _vector(name: str, value: Any, n: int) -> Array:
+    """``value`` as a float array of shape ``(n,)`` (NaN allowed: a missing measurement)."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ControllerInputError(f"{name}: expected {n} numbers, got {value!r}") from None
+    if arr.shape != (n,):
+        raise ControllerInputError(f"{name}: expected {n} numbers (shape ({n},)), got shape "
+                                   f"{arr.shape}")
+    return arr
 
 
 def _on_elements(fn: Any, records: int) -> Any:
@@ -110,7 +130,12 @@ class SyncController:
               else np.asarray(q_v, dtype=float))
         zz = np.asarray(sc.initial.z if z is None else z, dtype=float)
         self.state = initial_virtual_state(self.params, qv, zz)  # the record the step advances
-        self.watch = new_watchdog(self.n)
+        safety = sc.safety
+        # the samples that fit in the timeout at the controller's rate, and one more: the
+        # clock's own rule always comes first when the clock runs
+        self._max_missed = math.floor(safety.leader_timeout_s * sc.simulation.sample_rate_hz
+                                      + 1e-9) + 1
+        self.watch = new_watchdog(self.n, self._max_missed)
         self.events: list[dict[str, object]] = []
 
     @property
@@ -155,30 +180,61 @@ class SyncController:
         """:meth:`step` with the safety layer: missing leader samples, safe mode, checks.
 
         A missing (``None``) or non-finite leader sample is counted and replaced by the
-        last valid one (the measurement is held). After ``safety.leader_timeout_s``
-        without a valid sample the follower enters safe mode, latched until
-        :meth:`reset`: ``tau = g(q) - stop_damping * dq`` (a damped stop against
-        gravity), recorded in :attr:`events`. A non-finite torque raises
-        :class:`NonFiniteCommand` and is never returned.
+        last valid one (the measurement is held). Until the first valid sample, and in
+        safe mode, the torque is ``g(q) - stop_damping * dq`` (a damped stop against
+        gravity; at the last finite ``q``, at rest, if the measured state is not
+        finite). Safe mode begins, latched until :meth:`reset` and recorded in
+        :attr:`events`, after ``safety.leader_timeout_s`` without a valid sample (from
+        the first call if none came), after more consecutive missing samples than that
+        time holds at the controller's rate (a stuck clock), or when the controller was
+        not called for that long. A non-finite torque raises :class:`NonFiniteCommand`
+        and is never returned; the array returned is fresh (later calls do not change it).
+
+        Raises
+        ------
+        ControllerInputError
+            ``t`` not a finite number or earlier than the last call's; a vector of the
+            wrong size or not numbers.
         """
+        t = self._check_time(t)
+        n = self.n
+        qm = self._zero if q_m is None else _vector("q_m", q_m, n)
+        q, dq = _vector("q", q, n), _vector("dq", dq, n)
+        v = self._zero if dx_m is None else _vector("dx_m", dx_m, n)
         safety = self.scenario.safety
-        present = q_m is not None
-        qm = self._zero if q_m is None else np.asarray(q_m, dtype=float)
-        code, entered = self._command_fn(
-            self.params, self.state, self.watch, t, self._c_m, self._c, qm, present,
-            np.asarray(q, dtype=float), np.asarray(dq, dtype=float),
-            self._zero if dx_m is None else dx_m,
-            safety.leader_timeout_s, safety.stop_damping, self._D)
+        try:
+            code, entered = self._command_fn(
+                self.params, self.state, self.watch, t, self._c_m, self._c, qm,
+                q_m is not None, q, dq, v, safety.leader_timeout_s, safety.stop_damping,
+                self._D)
+        except (ValueError, OverflowError, ZeroDivisionError):
+            # the numpy path's math functions refuse inf where compiled code gives NaN
+            if np.all(np.isfinite(q)) and np.all(np.isfinite(dq)):
+                raise  # finite input: a real bug, not a measurement
+            code, entered = NON_FINITE, False
+            self._D[0] = np.nan
         if entered:
-            self.events.append({"t_s": t, "event": "safe-mode",
-                                "reason": f"no valid leader sample for more than "
-                                          f"{safety.leader_timeout_s:g} s"})
+            reason = REASONS[int(self.watch[0]["reason"])].format(
+                timeout=safety.leader_timeout_s, calls=self._max_missed)
+            self.events.append({"t_s": t, "event": "safe-mode", "reason": reason})
         if code == NON_FINITE:
             raise NonFiniteCommand(f"step {self.steps} at t = {t:.6g} s: non-finite torque "
-                                   f"{self._tau.tolist()} for q = {np.asarray(q).tolist()}, "
-                                   f"dq = {np.asarray(dq).tolist()}, "
+                                   f"{self._tau.tolist()} for q = {q.tolist()}, "
+                                   f"dq = {dq.tolist()}, "
                                    f"q_m = {self.watch[0]['last_qm'].tolist()}")
-        return self._tau
+        return self._tau.copy()
+
+    def _check_time(self, t: Any) -> float:
+        """``t`` as a finite float, not before the last call's."""
+        if isinstance(t, bool) or not isinstance(t, int | float | np.floating | np.integer):
+            raise ControllerInputError(f"t: expected a time in seconds, got {t!r}")
+        t = float(t)
+        if not math.isfinite(t):
+            raise ControllerInputError(f"t: must be finite, got {t!r}")
+        last = float(self.watch[0]["last_t"])
+        if last == last and t < last:
+            raise ControllerInputError(f"t: the clock went backwards, {t!r} s after {last!r} s")
+        return t
 
     def step(self, t: float, q_m: Array, q: Array, dq: Array) -> Array:
         """Joint torques for the follower at time ``t`` from the measured positions.
@@ -196,9 +252,14 @@ class SyncController:
         """The bare laws, without the safety layer: one sample of (10)-(11) and (21)-(28).
 
         ``dx_m`` (the true leader velocity) is read only by the ``oracle-ff`` law, which
-        exists for simulation diagnosis. Returns the torque view :attr:`last` ``["tau"]``.
+        exists for simulation diagnosis. Returns a copy of :attr:`last` ``["tau"]``, which
+        may be non-finite (no safety layer here). The arguments are checked as in
+        :meth:`command`.
         """
-        self._step_fn(self.params, self.state, t, self._c_m, self._c, np.asarray(q_m, dtype=float),
-                      np.asarray(q, dtype=float), np.asarray(dq, dtype=float),
-                      self._zero if dx_m is None else dx_m, self._D)
-        return self._tau
+        t = self._check_time(t)
+        self.watch[0]["last_t"] = t
+        n = self.n
+        self._step_fn(self.params, self.state, t, self._c_m, self._c, _vector("q_m", q_m, n),
+                      _vector("q", q, n), _vector("dq", dq, n),
+                      self._zero if dx_m is None else _vector("dx_m", dx_m, n), self._D)
+        return self._tau.copy()

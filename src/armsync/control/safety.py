@@ -1,10 +1,15 @@
 """The controller's safety layer as pure functions: hold, watchdog, latched safe stop.
 
-A missing or non-finite leader sample is counted and the last valid one is held. After
-``timeout`` seconds without a valid sample the follower enters safe mode, latched until
-a reset: ``tau = g(q) - d dq``, a damped stop against gravity. The state is a record
-(:func:`watchdog_dtype`); :class:`armsync.controller.SyncController` and the compiled
-realistic loop call the same functions.
+A missing or non-finite leader sample is counted and the last valid one is held. The
+follower enters safe mode, latched until a reset, when there has been no valid sample
+for ``timeout`` seconds (counted from the first call if none ever came), when more
+consecutive samples than fit in ``timeout`` at the controller's rate are missing (a
+stuck clock), or when the controller was not called for ``timeout`` seconds. Until the
+first valid sample, and in safe mode, the command is ``tau = g(q) - d dq``, a damped
+stop against gravity, at the last finite follower state if the current one is not
+finite. The state is a record (:func:`watchdog_dtype`);
+:class:`armsync.controller.SyncController` and the compiled realistic loop call the
+same functions.
 """
 
 from __future__ import annotations
@@ -18,43 +23,84 @@ from numba.extending import register_jitable
 from armsync.linalg import scale, sub
 from armsync.models.base import Array
 
+#: Why safe mode was entered (``W["reason"]``): no sample for the timeout, too many
+#: consecutive missing samples, no call for the timeout.
+REASONS = {1: "no valid leader sample for more than {timeout:g} s",
+           2: "more than {calls} consecutive leader samples missing (a stuck clock?)",
+           3: "the controller was not called for more than {timeout:g} s"}
+
 
 def watchdog_dtype(n: int) -> np.dtype:
-    """Fields of the watchdog: the held sample, its time, safe-mode entry, counters."""
+    """Fields of the watchdog: held samples and times, safe-mode entry, counters, limit."""
     return np.dtype([("last_qm", "f8", (n,)), ("has_last", "b1"), ("last_valid_t", "f8"),
-                     ("safe_since", "f8"), ("missed", "i8"), ("steps", "i8")])
+                     ("safe_since", "f8"), ("missed", "i8"), ("steps", "i8"),
+                     ("first_t", "f8"), ("last_t", "f8"), ("run_missed", "i8"),
+                     ("max_missed", "i8"), ("reason", "i8"), ("last_q", "f8", (n,)),
+                     ("has_q", "b1")])
 
 
-def new_watchdog(n: int) -> np.ndarray:
-    """A fresh watchdog record: nothing held, not in safe mode."""
+def new_watchdog(n: int, max_missed: int = 2**62) -> np.ndarray:
+    """A fresh watchdog record: nothing held, not in safe mode.
+
+    ``max_missed``: consecutive missing samples allowed (``timeout x rate``).
+    """
     W = np.zeros(1, watchdog_dtype(n))
-    W["last_valid_t"] = math.nan
-    W["safe_since"] = math.nan
+    W["last_valid_t"] = W["safe_since"] = W["first_t"] = W["last_t"] = math.nan
+    W["max_missed"] = max_missed
     return W
 
 
 @register_jitable
-def watchdog(W: Any, t: float, q_m: Array, present: bool, timeout: float) -> tuple[bool, bool]:
+def watchdog(W: Any, t: float, q_m: Array, present: bool, q: Array, timeout: float
+             ) -> tuple[bool, bool]:
     """Take the leader sample ``q_m`` (``present`` false: nothing arrived) at ``t``.
 
-    Returns ``(run_law, entered)``: whether the laws run on the held sample
+    ``q`` is the follower's measured position (its last finite value is kept for the
+    safe stop). Returns ``(run_law, entered)``: whether the laws run on the held sample
     ``W["last_qm"]``, and whether safe mode was entered at this call.
     """
     W["steps"] += 1
-    valid = present
-    if present:
-        for i in range(len(q_m)):
-            valid = valid and np.isfinite(q_m[i])
+    gap = 0.0 if np.isnan(W["last_t"]) else t - W["last_t"]
+    if np.isnan(W["first_t"]):
+        W["first_t"] = t
+    W["last_t"] = t
+    if all_finite(q):
+        W["last_q"][:] = q
+        W["has_q"] = True
+    valid = present and all_finite(q_m)
     if valid:
         W["last_qm"][:] = q_m
         W["has_last"], W["last_valid_t"] = True, t
+        W["run_missed"] = 0
     else:
         W["missed"] += 1
+        W["run_missed"] += 1
+    since = W["last_valid_t"] if W["has_last"] else W["first_t"]
+    reason = (1 if t - since > timeout else 2 if W["run_missed"] > W["max_missed"]
+              else 3 if gap > timeout else 0)
     entered = False
-    if np.isnan(W["safe_since"]) and (not W["has_last"] or t - W["last_valid_t"] > timeout):
-        W["safe_since"] = t
+    if np.isnan(W["safe_since"]) and reason != 0:
+        W["safe_since"], W["reason"] = t, reason
         entered = True
     return bool(np.isnan(W["safe_since"]) and W["has_last"]), entered
+
+
+@register_jitable
+def safe_state(W: Any, q: Array, dq: Array) -> tuple[Array, Array, bool]:
+    """``(q, dq, ok)`` for the safe stop: the measured state, or the last finite ``q``.
+
+    A non-finite ``q`` is replaced by the last finite one, at rest (``dq = 0``); a
+    non-finite ``dq`` by rest. ``ok`` is false when no finite ``q`` was ever measured.
+    """
+    n = len(q)
+    q_s, dq_s = np.empty(n), np.zeros(n)
+    finite_q = all_finite(q)
+    for i in range(n):
+        q_s[i] = q[i] if finite_q else W["last_q"][i]
+    if finite_q and all_finite(dq):
+        for i in range(n):
+            dq_s[i] = dq[i]
+    return q_s, dq_s, finite_q or W["has_q"]
 
 
 @register_jitable

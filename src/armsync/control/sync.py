@@ -27,7 +27,7 @@ from armsync.control.follower import (
     follower_law,
     reference_acceleration,
 )
-from armsync.control.safety import all_finite, safe_stop_torque, watchdog
+from armsync.control.safety import all_finite, safe_state, safe_stop_torque, watchdog
 from armsync.control.virtual import virtual_euler, virtual_law
 from armsync.linalg import fresh, mv, put, scale
 from armsync.models.base import Array, arm_regressor
@@ -162,10 +162,11 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
     def command(P: Any, S: Any, W: Any, t: float, c_m: Any, c: Any, q_m: Array,
                 present: bool, q: Array, dq: Array, dx_m: Array, timeout: float,
                 damping: float, D: Array) -> tuple[int, bool]:
-        run, entered = watchdog(W, t, q_m, present, timeout)
-        if not run:
-            put(D[0], safe_stop_torque(dynamics(c, q, dq)[6], dq, damping))
-            return SAFE_STOP, entered
+        run, entered = watchdog(W, t, q_m, present, q, timeout)
+        if not run:  # waiting for the first sample, or safe mode
+            q_s, dq_s, ok = safe_state(W, q, dq)
+            put(D[0], safe_stop_torque(dynamics(c, q_s, dq_s)[6], dq_s, damping))
+            return (SAFE_STOP if ok and all_finite(D[0]) else NON_FINITE), entered
         step(P, S, t, c_m, c, W["last_qm"], q, dq, dx_m, D)
         return (LAW_RAN if all_finite(D[0]) else NON_FINITE), entered
 

@@ -16,7 +16,7 @@ import numba
 import numpy as np
 from numba.extending import register_jitable
 
-from armsync.control.safety import all_finite, safe_stop_torque, watchdog
+from armsync.control.safety import all_finite, safe_state, safe_stop_torque, watchdog
 from armsync.control.sync import (
     LAW_RAN,
     NON_FINITE,
@@ -75,12 +75,12 @@ def terms_step(P, s, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, armature,
 
 
 @jit
-def command_begin(S, W, t, q_m, present, timeout, q_v_out):  # noqa: ANN001, ANN201
+def command_begin(S, W, t, q_m, present, q, timeout, q_v_out):  # noqa: ANN001, ANN201
     """The watchdog takes the leader sample; ``q_v(t)`` into ``q_v_out``.
 
     Returns ``(run_law, entered_safe_mode)``.
     """
-    run, entered = watchdog(W[0], t, q_m, present, timeout)
+    run, entered = watchdog(W[0], t, q_m, present, q, timeout)
     put(q_v_out, advance_virtual(S[0], t)[0])
     return run, entered
 
@@ -129,10 +129,12 @@ def command(P: Any, S: Any, W: Any, t: float, lead: Any, fol: Any, q_m: Array, p
     same sequence as the composed ``command``, with the Pinocchio calls in between).
     """
     q_v = np.empty(len(q))
-    run, entered = command_begin(S, W, t, q_m, present, timeout, q_v)
-    if not run:
-        put(D[0], safe_stop_torque(fol.gravity(q), dq, damping))
-        return SAFE_STOP, entered
+    run, entered = command_begin(S, W, t, q_m, present, q, timeout, q_v)
+    if not run:  # waiting for the first sample, or safe mode
+        q_s, dq_s, ok = safe_state(W[0], q, dq)
+        g = fol.gravity(q_s) if ok else np.full(len(q), np.nan)
+        put(D[0], safe_stop_torque(g, dq_s, damping))
+        return (SAFE_STOP if ok and all_finite(D[0]) else NON_FINITE), entered
     terms = _pinocchio_terms(lead, fol, W[0]["last_qm"], q_v, q, dq)
     end: Any = command_end
     ok = end(P, S, t, *terms, dq, dx_m, D)
