@@ -79,7 +79,13 @@ def _summary(metrics: dict[str, Any], out: Path, mode: str, files: list[str]) ->
         for k, v in settle.items()))
     tau = metrics["max_abs_joint_torque_Nm"]
     lines.append("  max |torque| [N m]: " + "; ".join(
-        f"{arm} [{', '.join(f'{v:.4g}' for v in vals)}]" for arm, vals in tau.items()))
+        f"{arm} [{', '.join('—' if v is None else f'{v:.4g}' for v in vals)}]"
+        for arm, vals in tau.items()))
+    for arm, joints in metrics["torque_rating_exceeded"].items():
+        for j in joints:
+            lines.append(f"  WARNING: {arm} joint {j['joint']} exceeds its torque rating "
+                         f"{metrics['torque_rating_Nm'][arm][j['joint'] - 1]:g} N m from "
+                         f"t = {j['first_t_s']:.4g} s (peak {j['peak_over_rating']:.3g} x)")
     lines.append(f"  files in {out}/: {', '.join(files)}")
     lines.append(f"  next: armsync report {out}   |   armsync animate {out}")
     return "\n".join(lines)

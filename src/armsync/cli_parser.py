@@ -75,6 +75,9 @@ def _parser() -> argparse.ArgumentParser:
         "robot arms through a virtual velocity estimate (Kyrkjebø & Pettersen).",
         epilog=EXAMPLES + "\n" + EXIT_STATUS,
         formatter_class=argparse.RawDescriptionHelpFormatter)
+    from armsync._version import __version__
+
+    p.add_argument("--version", action="version", version=f"armsync {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     run = _command(sub, "run", "simulate a scenario and write figure, time series, metrics")
     run.add_argument("--mode", choices=("continuous", "sampled"),

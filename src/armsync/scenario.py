@@ -78,7 +78,14 @@ def _read(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
     if isinstance(name_or_path, str) and name_or_path in scenario_names():
         text, origin = builtin_text(name_or_path), f"built-in scenario {name_or_path!r}"
     elif path.is_file():
-        text, origin = path.read_text("utf-8"), str(path)
+        origin = str(path)
+        try:
+            text = path.read_text("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ScenarioError(f"{origin}: not a UTF-8 text file (byte {exc.start} is "
+                                f"{exc.object[exc.start]:#04x}); a scenario is TOML text") from None
+        except OSError as exc:
+            raise ScenarioError(f"{origin}: cannot be read: {exc.strerror}") from None
     else:
         raise ScenarioError(f"scenario {str(name_or_path)!r} is neither a built-in "
                             f"({', '.join(scenario_names())}) nor a file")

@@ -157,7 +157,7 @@ def load_sweep(path: str | Path) -> Sweep:
     path = Path(path)
     try:
         doc = tomllib.loads(path.read_text("utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as exc:
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise SweepError(f"{path}: {exc}") from None
     unknown = set(doc) - _SWEEP_KEYS
     if unknown:

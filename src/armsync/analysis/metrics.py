@@ -14,6 +14,9 @@ Definitions (all norms Euclidean over the error vector at one sample):
 * ``settling_time_s``: the earliest sample time from which ``|x - x_m|`` stays strictly
   below 1 cm (1 mm) to the last sample; ``null`` if the last sample is not below;
 * ``max_abs_joint_torque_Nm``: the largest ``|tau_i|`` per joint over all samples;
+* ``torque_rating_Nm``: each arm's joint torque ratings (``tau_max*`` of a two-link arm,
+  the URDF ``effort``; ``null``: none given); ``torque_rating_exceeded``: per arm, each
+  joint whose ``|tau_i|`` went above its rating, with the first time and the peak ratio;
 * ``t_end_s``: the time the simulation reached (the failure time for a stopped run);
 * ``hardware`` (only for runs with a MuJoCo plant, sensors or actuator limits): the
   fraction of control updates in which an actuator limit changed the command, and the
@@ -27,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from armsync.models.base import Array, coordinate_groups
+from armsync.models.base import Array, coordinate_groups, torque_rating
 from armsync.result import Result
 
 #: The window of the error statistics [s].
@@ -107,9 +110,25 @@ def compute_metrics(result: Result) -> dict[str, Any]:
             "leader": _max_abs(result["tau_m"]),
             "follower": _max_abs(result["tau"]),
         },
+        **_ratings(result),
         "wall_time_s": float(result.wall_time_s),
         **({"hardware": result.hardware} if result.hardware else {}),
     }
+
+
+def _ratings(result: Result) -> dict[str, Any]:
+    """``torque_rating_Nm`` and ``torque_rating_exceeded`` of the two arms."""
+    ratings, exceeded = {}, {}
+    for arm, model, name in (("leader", result.scenario.leader, "tau_m"),
+                             ("follower", result.scenario.follower, "tau")):
+        rating = torque_rating(model)
+        ratings[arm] = [None if not math.isfinite(r) else float(r) for r in rating]
+        tau = np.abs(result[name])
+        exceeded[arm] = [
+            {"joint": j + 1, "first_t_s": float(result.t[np.argmax(tau[:, j] > rating[j])]),
+             "peak_over_rating": float(np.max(tau[:, j]) / rating[j])}
+            for j in range(tau.shape[1]) if tau.shape[0] and np.any(tau[:, j] > rating[j])]
+    return {"torque_rating_Nm": ratings, "torque_rating_exceeded": exceeded}
 
 
 def _max_abs(tau: Array) -> list[float | None]:

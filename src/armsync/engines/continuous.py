@@ -82,21 +82,38 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker
     filled = 0
     rhs, signals_at = _kernels(loop_args(sc))
     rows = np.full((grid.size, len(SIGNALS), sc.leader.n), np.nan)
-    failure: Failure | None = None
+    failure: Failure | None = _bad_state(sc, 0.0, y)  # an event needs a crossing: check y(0)
+    if failure is not None:
+        edges = [0.0]  # nothing to integrate
     for a, b in zip(edges[:-1], edges[1:], strict=True):
         phase = sc.path.phase_at(0.5 * (a + b))
         lo = filled
         hi = int(np.searchsorted(grid, b, side="right"))
         t_eval = np.union1d(grid[lo:hi], [b])
         fun = _with_progress(functools.partial(_at_phase, rhs, phase), tick)
-        sol = solve_ivp(fun, (a, b), y, method=st.method, t_eval=t_eval, rtol=st.rtol,
-                        atol=st.atol, events=events)
+        try:
+            with np.errstate(all="ignore"):
+                sol = solve_ivp(fun, (a, b), y, method=st.method, t_eval=t_eval,
+                                rtol=st.rtol, atol=st.atol, events=events)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            # e.g. infinite gains: the right-hand side overflows and the integrator's LU
+            # refuses it; the samples before this segment are kept
+            failure = Failure(worst_arm(sc, y), a, f"non-finite state: the integrator failed "
+                                                   f"between t = {a:g} and {b:g} s ({exc})")
+            break
         # sol.t holds the grid points reached (up to an event) and possibly b off-grid
         n_new = min(int(np.searchsorted(sol.t, grid[hi - 1], side="right")) if hi > lo else 0,
                     hi - lo)
+        bad = next(((j, f) for j in range(n_new)
+                    if (f := _bad_state(sc, float(grid[lo + j]), sol.y[:, j])) is not None),
+                   None)
+        if bad is not None:  # a NaN or a jump past the bound fires no event
+            n_new, failure = bad
         for j in range(n_new):
             signals_at(float(grid[lo + j]), sol.y[:, j], rows[lo + j])
         filled = lo + n_new
+        if failure is not None:
+            break
         if sol.status == 1:  # a terminal event fired
             t_ev = next(float(te[0]) for te in sol.t_events if te.size)
             y_ev = next(ye[0] for ye in sol.y_events if ye.size)
@@ -109,6 +126,16 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker
         y = sol.y[:, -1]
     rows_to_signals(rows, signals, filled)
     return filled, failure, {}
+
+
+def _bad_state(sc: Scenario, t: float, y: Array) -> Failure | None:
+    """The failure of a state that is not finite or beyond the divergence bound, if so."""
+    if not np.all(np.isfinite(y)):
+        return Failure(worst_arm(sc, y), t, "non-finite state")
+    bound = sc.simulation.divergence_bound
+    if float(np.max(np.abs(y))) > bound:
+        return Failure(worst_arm(sc, y), t, f"state beyond the divergence bound {bound:g}")
+    return None
 
 
 def _event_failure(sc: Scenario, t: float, y: Array, sol: object) -> Failure:

@@ -150,6 +150,20 @@ def arm_regressor(arm: ArmModel, q: Array, dq: Array, v: Array, a: Array
     return regressor(q, dq, v, a)
 
 
+def torque_rating(arm: ArmModel) -> Array:
+    """Each joint's torque rating [N m]; ``inf`` where none is given.
+
+    ``arm.torque_rating`` (two-link arms), or the URDF ``effort`` limits of a Pinocchio
+    model (0 there: none).
+    """
+    rating: Any = getattr(arm, "torque_rating", None)
+    model: Any = getattr(arm, "model", None)
+    if rating is None and hasattr(model, "effortLimit"):
+        effort = np.array(model.effortLimit, dtype=np.float64)
+        rating = np.where(effort > 0.0, effort, np.inf)
+    return np.full(arm.n, np.inf) if rating is None else np.array(rating, dtype=np.float64)
+
+
 def arm_singularity(arm: ArmModel, q: Array) -> float:
     """:meth:`ArmModel.singularity_measure`, as a term function."""
     return arm.singularity_measure(q)

@@ -36,6 +36,7 @@ Drive = Literal["voltage", "torque"]
 # Indices into the packed coefficient vector used by the pure functions below.
 _A1, _A2, _B11, _B12, _B22, _MLA, _G1, _G2, _F1, _F2 = range(10)
 _LIMITS = ("q1_min", "q1_max", "q2_min", "q2_max")  # joint positions: any sign, +-inf
+_RATINGS = ("tau_max1", "tau_max2")  # joint torque ratings: > 0, inf for none
 
 
 @register_jitable
@@ -174,6 +175,9 @@ class Planar2:
     q1_min, q1_max, q2_min, q2_max : float
         Joint stops [rad] (``-inf``/``inf``: none), felt by the plant only: a spring
         ``k_limit`` [N m/rad] and damper ``d_limit`` [N m s/rad] beyond them.
+    tau_max1, tau_max2 : float
+        Joint torque ratings [N m] (``inf``: none given). Not a limit: a run reports
+        where its torques exceed them (``metrics.json``, the summary).
     drive : {"voltage", "torque"}
         ``"voltage"``: joint viscous friction ``k_r^2 (F_m + k_t k_v / R_a)`` (the
         back-EMF damping of a voltage-driven motor, [2]_ Sect. 6.7); ``"torque"``:
@@ -220,6 +224,8 @@ class Planar2:
     q2_max: float = math.inf
     k_limit: float = 1e5
     d_limit: float = 1e3
+    tau_max1: float = math.inf
+    tau_max2: float = math.inf
     drive: Drive = "voltage"
     coeffs: Array = field(init=False, repr=False, compare=False)
 
@@ -234,6 +240,10 @@ class Planar2:
                 if math.isnan(value):
                     raise ValueError(f"Planar2.{f.name}: must be a number or +-inf")
                 continue
+            if f.name in _RATINGS:
+                if not value > 0.0:
+                    raise ValueError(f"Planar2.{f.name}: must be > 0 (inf: none), got {value!r}")
+                continue
             if not math.isfinite(value):
                 raise ValueError(f"Planar2.{f.name}: must be finite, got {value!r}")
             if f.name in ("a1", "a2", "R_a1", "R_a2") and value <= 0.0:
@@ -245,7 +255,17 @@ class Planar2:
         for j in (1, 2):
             if not getattr(self, f"q{j}_min") < getattr(self, f"q{j}_max"):
                 raise ValueError(f"Planar2.q{j}_max: must be > q{j}_min")
-        object.__setattr__(self, "coeffs", self._pack())
+        try:
+            coeffs = self._pack()
+        except OverflowError:
+            coeffs = np.full(1, np.inf)
+        if not np.all(np.isfinite(coeffs[:16])):  # e.g. a1 = 1e308: a1**2 overflows
+            big = max((f.name for f in fields(self)
+                       if f.name not in (*_LIMITS, *_RATINGS, "drive", "coeffs")),
+                      key=lambda name: abs(getattr(self, name)))
+            raise ValueError(f"Planar2.{big}: {getattr(self, big)!r} is too large: the arm's "
+                             "dynamic terms overflow")
+        object.__setattr__(self, "coeffs", coeffs)
         for q2 in np.linspace(0.0, 2.0 * math.pi, 73):
             if np.min(np.linalg.eigvalsh(self.mass_matrix(np.array([0.0, q2])))) <= 0.0:
                 raise ValueError("Planar2.m_l1: the masses and inertias give a mass matrix that "
@@ -302,6 +322,11 @@ class Planar2:
     def friction_torque(self, dq: Array) -> Array:
         """Coulomb and Stribeck joint friction at ``dq`` (:func:`friction_torque`)."""
         return friction_torque(self.coeffs, dq)
+
+    @property
+    def torque_rating(self) -> Array:
+        """``(tau_max1, tau_max2)`` [N m]."""
+        return np.array([self.tau_max1, self.tau_max2])
 
     def stop_torque(self, q: Array, dq: Array) -> Array:
         """The joint stops' reaction at ``(q, dq)`` (:func:`limit_torque`)."""

@@ -1,0 +1,101 @@
+"""Runs that stop say so (issue 17, second group): exit 3 with the data up to the stop,
+exit 2 for input that cannot be a scenario, and torque ratings reported."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from armsync.cli import main
+
+
+def _write(tmp_path: Path, name: str, text: str | bytes) -> Path:
+    path = tmp_path / name
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(("body", "mode", "reason"), [
+    ("[follower_control]\nK_d = 1e308\n", "continuous", "non-finite state"),
+    ("[simulation]\ndivergence_bound = 0.5\n", "continuous", "divergence bound 0.5"),
+    ("[simulation]\ndivergence_bound = 0.5\n", "sampled", "divergence bound 0.5"),
+])
+def test_a_run_that_cannot_go_on_is_diverged_exit_3_with_its_files(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], body: str, mode: str,
+        reason: str) -> None:
+    sc = _write(tmp_path, "s.toml", f'base = "paper"\n{body}')
+    out = tmp_path / "out"
+    assert main(["run", str(sc), "--out", str(out), "--mode", mode, "--t-end", "2",
+                 "--quiet"]) == 3
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "diverged" and reason in metrics["failure"]["reason"]
+    assert (out / "timeseries.csv").is_file() and (out / "figure2.png").is_file()
+    assert "internal error" not in capsys.readouterr().err
+
+
+def test_the_summary_of_a_run_stopped_at_its_first_sample_is_printed(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    sc = _write(tmp_path, "s.toml", 'base = "paper"\n[simulation]\nmode = "sampled"\n'
+                                    'divergence_bound = 0.5\n')
+    assert main(["run", str(sc), "--out", str(tmp_path / "out")]) == 3
+    printed = capsys.readouterr()
+    assert "STOPPED at t = 0.0000 s" in printed.out and "follower [—, —]" in printed.out
+    assert "Traceback" not in printed.err
+
+
+@pytest.mark.parametrize(("name", "text", "message"), [
+    ("huge.toml", 'base = "paper"\n[leader]\na1 = 1e308\n', "leader.a1: 1e+308 is too large"),
+    ("binary.toml", b'base = "paper"\nname = "\xff\xfe"\n', "not a UTF-8 text file"),
+])
+def test_input_that_cannot_be_a_scenario_is_exit_2_naming_it(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str, text: str | bytes,
+        message: str) -> None:
+    path = _write(tmp_path, name, text)
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_a_binary_sweep_file_is_exit_2(tmp_path: Path,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    path = _write(tmp_path, "s.toml", b'name = "x"\nbase = "paper"\n\xff\n')
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    assert "s.toml" in capsys.readouterr().err
+
+
+def test_torque_ratings_are_reported_where_a_run_exceeds_them(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    sc = _write(tmp_path, "s.toml", 'base = "paper"\n[simulation]\nmode = "sampled"\n'
+                                    '[follower]\ntau_max1 = 2000.0\ntau_max2 = 1000.0\n')
+    assert main(["run", str(sc), "--out", str(tmp_path / "out")]) == 0
+    assert ("WARNING: follower joint 1 exceeds its torque rating 2000 N m"
+            in capsys.readouterr().out)
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert metrics["torque_rating_Nm"] == {"leader": [None, None], "follower": [2000.0, 1000.0]}
+    (joint,) = metrics["torque_rating_exceeded"]["follower"]
+    assert joint["joint"] == 1 and joint["peak_over_rating"] == pytest.approx(3074.2 / 2000,
+                                                                             rel=1e-3)
+    assert metrics["torque_rating_exceeded"]["leader"] == []
+
+
+def test_urdf_arms_are_rated_by_their_effort_limits() -> None:
+    import armsync
+    from armsync.models.base import torque_rating
+
+    ur10 = armsync.load_scenario("ur5-to-ur10").follower
+    assert torque_rating(ur10).tolist() == [330.0, 330.0, 150.0, 54.0, 54.0, 54.0]
+
+
+def test_python_dash_m_and_version() -> None:
+    from armsync import __version__
+
+    done = subprocess.run([sys.executable, "-m", "armsync", "--version"], capture_output=True,
+                          text=True, check=True, timeout=120)
+    assert done.stdout.strip() == f"armsync {__version__}"
+    assert (Path(__file__).parents[1] / "LICENSE").read_text().startswith("BSD 3-Clause")
