@@ -99,3 +99,35 @@ def test_python_dash_m_and_version() -> None:
                           text=True, check=True, timeout=120)
     assert done.stdout.strip() == f"armsync {__version__}"
     assert (Path(__file__).parents[1] / "LICENSE").read_text().startswith("BSD 3-Clause")
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["theory", "paper", "--ell", "0.5"], "--ell: must be a finite number >= 1"),
+    (["compare", "paper", "--seeds", "0"], "--seeds: must be a finite number >= 1"),
+    (["run", "paper", "--rate", "-5"], "--rate: must be a finite number > 0"),
+    (["run", "paper", "--t-end", "nan"], "--t-end: must be a finite number > 0"),
+    (["sweep", "paper-sensor-noise", "--workers", "0"], "--workers: must be"),
+])
+def test_bad_options_are_refused_before_anything_runs(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str],
+        message: str) -> None:
+    with pytest.raises(SystemExit) as stop:
+        main([*argv, "--out", str(tmp_path / "out")])
+    assert stop.value.code == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_bad_rate_is_blamed_on_the_option_that_set_it(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "paper", "--rate", "0.33", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "simulation.sample_rate_hz" in err and "(set by --rate on the command line)" in err
+    assert "--t-end" not in err
+
+
+def test_a_path_through_a_singular_point_names_its_end_points(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    sc = _write(tmp_path, "s.toml", 'base = "paper"\n[path]\nx_start = [0.2, 0.2]\n'
+                                    'x_end = [-0.2, -0.2]\n')
+    assert main(["run", str(sc), "--out", str(tmp_path / "o")]) == 2
+    assert "path.x_start, path.x_end: the point" in capsys.readouterr().err

@@ -33,9 +33,13 @@ def _with_overrides(sc: Scenario, mode: str | None, rate: float | None,
         return _overridden(sc, mode, rate, law, t_end)
     except ValueError as exc:
         msg = str(exc)
-        for field, option in _OPTION_OF.items():
-            if msg.startswith(field):
-                msg += f" (set by {option} on the command line)"
+        given = {"simulation.t_end": t_end, "simulation.sample_rate_hz": rate,
+                 "simulation.mode": mode, "follower_control.law": law}
+        named = msg.split(":", 1)[0]
+        options = [option for field, option in _OPTION_OF.items()
+                   if given[field] is not None and field in named]
+        if options:
+            msg += f" (set by {' and '.join(options)} on the command line)"
         raise InputError(msg) from None
 
 

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 from pathlib import Path
+from typing import Any
 
 from armsync.config import FOLLOWER_LAWS
 
@@ -69,6 +71,24 @@ def _on_dir(sub: argparse._SubParsersAction, name: str, help_text: str,
     return p
 
 
+def _number(kind: type, low: float, strict: bool) -> Any:
+    """An argparse type: a finite ``kind`` above ``low`` (or at least it)."""
+    def parse(text: str) -> Any:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not math.isfinite(value) or value < low or (strict and value == low):
+            bound = f"> {low:g}" if strict else f">= {low:g}"
+            raise argparse.ArgumentTypeError(f"must be a finite number {bound}, got {text}")
+        return value
+    return parse
+
+
+POSITIVE, AT_LEAST_ONE = _number(float, 0.0, True), _number(float, 1.0, False)
+COUNT = _number(int, 1, False)
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="armsync", description="Operational-space leader-follower synchronization of "
@@ -82,33 +102,34 @@ def _parser() -> argparse.ArgumentParser:
     run = _command(sub, "run", "simulate a scenario and write figure, time series, metrics")
     run.add_argument("--mode", choices=("continuous", "sampled"),
                      help="override simulation.mode")
-    run.add_argument("--rate", type=float, help="override simulation.sample_rate_hz [Hz]")
-    run.add_argument("--t-end", type=float, help="override simulation.t_end [s]")
+    run.add_argument("--rate", type=POSITIVE, help="override simulation.sample_rate_hz [Hz]")
+    run.add_argument("--t-end", type=POSITIVE, help="override simulation.t_end [s]")
     run.add_argument("--follower", choices=FOLLOWER_LAWS,
                      help="override follower_control.law: the paper's (28), or (28) plus the "
                      "feed-forward M L1 dx_v (virtual-ff) or M L1 dx_m (oracle-ff, diagnosis)")
     th = _command(sub, "theory", "gain design from Theorems 1-2, Lyapunov functions along a run")
-    th.add_argument("--delta-v", type=float, default=0.01, help="ball radius for (16)-(17) [m]")
-    th.add_argument("--delta-e", type=float, default=0.01, help="ball radius for (31)")
-    th.add_argument("--ell", type=float, default=1.0, help="gain eigenvalue spread, >= 1")
-    th.add_argument("--V-M", dest="V_M", type=float,
+    th.add_argument("--delta-v", type=POSITIVE, default=0.01,
+                    help="ball radius for (16)-(17) [m]")
+    th.add_argument("--delta-e", type=POSITIVE, default=0.01, help="ball radius for (31)")
+    th.add_argument("--ell", type=AT_LEAST_ONE, default=1.0, help="gain eigenvalue spread, >= 1")
+    th.add_argument("--V-M", dest="V_M", type=POSITIVE,
                     help="leader joint-speed bound (7) [rad/s]; default: the run's sup ||dq_m||")
     th.add_argument("--follower", choices=FOLLOWER_LAWS, help="override follower_control.law")
-    th.add_argument("--t-end", type=float, help="override simulation.t_end [s]")
+    th.add_argument("--t-end", type=POSITIVE, help="override simulation.t_end [s]")
     sw = _command(sub, "sweep-gains", "scale L1 = L2 = k I and report the empirical bounds")
-    sw.add_argument("--k", type=float, nargs="+", help="gain scales (default 0.5 1 2 5 10 20)")
+    sw.add_argument("--k", type=POSITIVE, nargs="+", help="gain scales (default 0.5 1 2 5 10 20)")
     sw.add_argument("--rules", nargs="+", choices=("fixed", "design"),
                     default=["fixed", "design"], help="K_p, K_d rules to sweep")
-    sw.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+    sw.add_argument("--workers", type=COUNT, default=os.cpu_count() or 1,
                     help="parallel processes (default: all cores)")
     sw.add_argument("--follower", choices=FOLLOWER_LAWS, help="override follower_control.law")
     sw.add_argument("--mode", choices=("continuous", "sampled"),
                     help="override simulation.mode")
-    sw.add_argument("--t-end", type=float, help="override simulation.t_end [s]")
+    sw.add_argument("--t-end", type=POSITIVE, help="override simulation.t_end [s]")
     swp = _command(sub, "sweep", "run a sweep file (grid/list/random overrides x seeds), "
                    "resumable", ("sweep", "sweep file, or a built-in sweep name"),
                    "output directory (resumable)", "no progress bar or summary")
-    swp.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+    swp.add_argument("--workers", type=COUNT, default=os.cpu_count() or 1,
                      help="local processes (default: all cores)")
     swp.add_argument("--scheduler", metavar="ADDRESS",
                      help="run on the Dask distributed scheduler at ADDRESS instead")
@@ -116,21 +137,21 @@ def _parser() -> argparse.ArgumentParser:
                      help="also keep every point's run files in OUT/runs/")
     cmp_ = _command(sub, "compare", "every leader-velocity source under sensing conditions, "
                     "several seeds")
-    cmp_.add_argument("--seeds", type=int, default=3, help="seeds per condition (default 3)")
+    cmp_.add_argument("--seeds", type=COUNT, default=3, help="seeds per condition (default 3)")
     cmp_.add_argument("--conditions", nargs="+", help="subset of the sensing conditions")
     cmp_.add_argument("--sources", nargs="+", help="subset of the velocity sources")
-    cmp_.add_argument("--t-end", type=float, help="override simulation.t_end [s]")
-    cmp_.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    cmp_.add_argument("--t-end", type=POSITIVE, help="override simulation.t_end [s]")
+    cmp_.add_argument("--workers", type=COUNT, default=os.cpu_count() or 1)
     rep = _on_dir(sub, "report", "one self-contained HTML page (DIR/report.html) of any "
                   "output directory: run, theory, compare, sweep-gains, sweep")
     rep.add_argument("--quiet", action="store_true", help="print nothing on success")
     ani = _on_dir(sub, "animate", "DIR/animation.gif (and .mp4 where ffmpeg is available) "
                   "of leader, virtual ghost and follower of a run", "a run directory (of "
                   "armsync run or armsync theory)")
-    ani.add_argument("--fps", type=float, default=25.0, help="frames per second (default 25)")
-    ani.add_argument("--speed", type=float, default=2.0,
+    ani.add_argument("--fps", type=POSITIVE, default=25.0, help="frames per second (default 25)")
+    ani.add_argument("--speed", type=POSITIVE, default=2.0,
                      help="simulated seconds per second of video (default 2)")
-    ani.add_argument("--max-frames", type=int, help="cap on the number of frames")
+    ani.add_argument("--max-frames", type=COUNT, help="cap on the number of frames")
     ani.add_argument("--no-mp4", action="store_true", help="write the GIF only")
     ani.add_argument("--quiet", action="store_true", help="no progress bar, print nothing")
     sc = sub.add_parser("scenarios", help="list the built-in scenarios or print one",

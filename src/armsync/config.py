@@ -28,12 +28,10 @@ from armsync.path import TrapezoidalPath
 
 #: Points along the desired path checked for reachability before a run.
 PATH_CHECK_POINTS = 101
-
 #: Most samples a run may have (the time series are held in memory).
 MAX_SAMPLES = 1e8
 #: Relative tolerance for ``t_end * rate`` to count as a whole number of samples.
 SAMPLE_GRID_TOL = 1e-9
-
 #: Tolerance on the asymmetry of a gain matrix, relative to its largest entry.
 SYMMETRY_RTOL = 1e-12
 
@@ -272,8 +270,8 @@ class SimSettings:
             raise ValueError(f"simulation.sample_rate_hz: t_end x rate = {steps:.3g} samples "
                              f"exceeds {MAX_SAMPLES:.0e}")
         if steps < 1.0 or abs(steps - round(steps)) > SAMPLE_GRID_TOL * max(steps, 1.0):
-            raise ValueError(f"simulation.t_end: {self.t_end} s is not a whole number of "
-                             f"samples at {self.sample_rate_hz} Hz")
+            raise ValueError(f"simulation.t_end, simulation.sample_rate_hz: {self.t_end} s is "
+                             f"not a whole number of samples at {self.sample_rate_hz} Hz")
         if isinstance(self.plant_substeps, bool) or not isinstance(self.plant_substeps, int) \
                 or self.plant_substeps < 1:
             raise ValueError(f"simulation.plant_substeps: expected an integer >= 1, "
@@ -333,7 +331,7 @@ class Scenario:
             p = len(self.controller_follower.dynamic_parameters())  # type: ignore[attr-defined]
             if np.size(self.follower_control.adaptation.gamma) not in (1, 3, p):
                 raise ValueError(f"follower_control.adaptation.gamma: expected 1, 3 (inertia, "
-                                 f"gravity, friction) or {p} numbers (one per parameter)")
+                                 f"gravity, friction) or {p} numbers")
         n = self.leader.n
         for name in ("torque_limit", "torque_rate_limit"):
             size = np.atleast_1d(np.asarray(getattr(self.actuators, name))).size
@@ -379,12 +377,15 @@ class Scenario:
             point = (1.0 - lam) * x0 + lam * x1
             for arm_name, arm in (("leader", self.leader), ("follower", self.follower)):
                 if not arm.reaches(point):
-                    raise ValueError(f"path: the point {point.tolist()} of the path is outside "
-                                     f"the {arm_name} arm's workspace")
-                if arm.singularity_measure(arm.inverse_kinematics(point)) \
-                        < self.simulation.singular_threshold:
-                    raise ValueError(f"path: the point {point.tolist()} of the path is a "
-                                     f"singular configuration of the {arm_name} arm")
+                    raise ValueError(f"path.x_start, path.x_end: the point {point.tolist()} "
+                                     f"between them is outside the {arm_name} arm's workspace")
+                try:  # a point on the workspace's boundary has no regular IK: singular
+                    measure = arm.singularity_measure(arm.inverse_kinematics(point))
+                except ValueError:
+                    measure = 0.0
+                if measure < self.simulation.singular_threshold:
+                    raise ValueError(f"path.x_start, path.x_end: the point {point.tolist()} "
+                                     f"between them is singular for the {arm_name} arm")
         for field_name, point, arm_name, arm in (
             ("initial.x_m", self.initial.x_m, "leader", self.leader),
             ("initial.x_v", self.initial.x_v, "leader (virtual manipulator)", self.leader),
