@@ -80,7 +80,8 @@ def test_run_command_writes_all_outputs(tmp_path: Path, paper: armsync.Scenario)
                                                "command.json"}
     m = json.loads((out / "metrics.json").read_text())
     assert set(m) == {"scenario", "status", "t_end_s", "failure", "window_s", "errors",
-                      "settling_time_s", "max_abs_joint_torque_Nm", "wall_time_s"}
+                      "settling_time_s", "max_abs_joint_torque_Nm", "torque_rating_Nm",
+                      "torque_rating_exceeded", "wall_time_s"}
     assert m["scenario"] == "short" and m["status"] == "ok"
     with (out / "timeseries.csv").open() as f:
         rows = list(csv.DictReader(f))
