@@ -298,7 +298,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     started = time.time()
     try:
-        status = _dispatch(args)
+        status = _claimed_dispatch(args, argv, started)
     except InputError as exc:
         print(f"armsync: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -309,7 +309,18 @@ def main(argv: list[str] | None = None) -> int:
         print("armsync: internal error (a bug, not your input): please report it with the "
               "traceback above", file=sys.stderr)
         return EXIT_INTERNAL
-    if args.command in _PRODUCERS and args.out.is_dir():
+    return status
+
+
+def _claimed_dispatch(args: argparse.Namespace, argv: list[str], started: float) -> int:
+    """The subcommand, on its output directory checked and locked (:mod:`armsync.outdir`)."""
+    if args.command not in _PRODUCERS:
+        return _dispatch(args)
+    from armsync.outdir import claimed
+
+    with claimed(args.out, force=args.force,
+                 resumable="sweep.json" if args.command == "sweep" else None):
+        status = _dispatch(args)
         _record_command(args, argv, started, status)
     return status
 

@@ -57,6 +57,8 @@ def _command(sub: argparse._SubParsersAction, name: str, help_text: str,
     if target is not None:
         p.add_argument(target[0], help=target[1])
     p.add_argument("--out", required=True, type=Path, help=out_help)
+    p.add_argument("--force", action="store_true",
+                   help="replace the outputs of an earlier command in --out as a whole")
     p.add_argument("--quiet", action="store_true", help=quiet_help)
     return p
 
