@@ -131,3 +131,26 @@ def test_a_path_through_a_singular_point_names_its_end_points(
                                     'x_end = [-0.2, -0.2]\n')
     assert main(["run", str(sc), "--out", str(tmp_path / "o")]) == 2
     assert "path.x_start, path.x_end: the point" in capsys.readouterr().err
+
+
+def test_a_closed_pipe_is_not_a_bug() -> None:
+    done = subprocess.run(f"{sys.executable} -m armsync scenarios | head -n 1", shell=True,
+                          capture_output=True, text=True, timeout=300)
+    assert done.stdout.strip() and "internal error" not in done.stderr
+    assert "Traceback" not in done.stderr
+
+
+def test_ctrl_c_during_a_run_is_a_clean_exit(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    out = tmp_path / "out"
+    slow = _write(tmp_path, "slow.toml", 'base = "paper"\n[simulation]\nbackend = "numpy"\n')
+    proc = subprocess.Popen([sys.executable, "-m", "armsync", "run", str(slow), "--out",
+                             str(out)], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                            text=True)
+    time.sleep(8.0)  # imports done, the numpy run under way (it takes minutes)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    assert not (out / ".armsync.lock").exists()

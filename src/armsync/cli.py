@@ -17,6 +17,9 @@ from pathlib import Path
 from typing import Any
 
 from armsync.cli_parser import EXIT_INTERNAL, EXIT_STOPPED, EXIT_USAGE, _parser
+
+#: Exit status after Ctrl-C (128 + SIGINT, as shells report it).
+EXIT_INTERRUPTED = 130
 from armsync.config import Scenario
 from armsync.errors import InputError
 from armsync.result import Result
@@ -302,6 +305,13 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"armsync: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("armsync: interrupted (Ctrl-C); the output directory keeps what was written "
+              "before", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:  # the reader went away (`armsync scenarios | head`): not a bug
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except Exception:
         import traceback
 

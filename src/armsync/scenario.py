@@ -207,33 +207,33 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     return from_dict(resolve(name_or_path))
 
 
-def _toml_value(value: Any) -> str:
+def _plain(value: Any) -> Any:
+    """``value`` as TOML-ready Python: records as tables, arrays as lists, no ``None``."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         value = {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
     if isinstance(value, dict):
-        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, bool):
-        return "true" if value else "false"
+        return {str(k): _plain(v) for k, v in value.items() if v is not None}
     if hasattr(value, "tolist"):
         value = value.tolist()
     if isinstance(value, list | tuple):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    return repr(float(value)) if isinstance(value, float) else repr(value)
+        return [_plain(v) for v in value]
+    return value
 
 
 def to_toml(sc: Scenario) -> str:
-    """A complete scenario file reproducing ``sc`` (every field written out)."""
-    lines = [f"name = {_toml_value(sc.name)}", f"description = {_toml_value(sc.description)}"]
+    """A complete scenario file reproducing ``sc`` (every field written out, by tomli-w).
+
+    TOML has no null: a field that is ``None`` is omitted and takes its default.
+    """
+    import tomli_w
+
+    doc: dict[str, Any] = {"name": sc.name, "description": sc.description}
     for table, cls in _TABLES.items():
-        lines += ["", f"[{table}]"]
         obj = getattr(sc, table)
+        values: dict[str, Any] = {}
         if table in _ARM_TABLES:
             cls = type(obj)
-            lines.append(f"model = {_toml_value(cls.kind)}")
-        for key in _fields(cls):
-            value = getattr(obj, key)
-            if value is not None:  # TOML has no null: an omitted key takes its default
-                lines.append(f"{key} = {_toml_value(value)}")
-    return "\n".join(lines) + "\n"
+            values["model"] = cls.kind
+        values.update({key: getattr(obj, key) for key in _fields(cls)})
+        doc[table] = _plain(values)
+    return tomli_w.dumps(doc, multiline_strings=True)
