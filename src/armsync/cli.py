@@ -16,10 +16,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-from armsync.cli_parser import EXIT_INTERNAL, EXIT_STOPPED, EXIT_USAGE, _parser
-
-#: Exit status after Ctrl-C (128 + SIGINT, as shells report it).
-EXIT_INTERRUPTED = 130
+from armsync.cli_parser import (
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_STOPPED,
+    EXIT_USAGE,
+    _parser,
+)
 from armsync.config import Scenario
 from armsync.errors import InputError
 from armsync.result import Result

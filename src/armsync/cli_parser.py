@@ -13,6 +13,7 @@ from armsync.config import FOLLOWER_LAWS
 EXIT_INTERNAL = 1
 EXIT_USAGE = 2
 EXIT_STOPPED = 3
+EXIT_INTERRUPTED = 130  # after Ctrl-C: 128 + SIGINT, as shells report it
 
 EXAMPLES = """examples:
   armsync run paper --out out/paper                 # the paper's Sect. 6 experiment
