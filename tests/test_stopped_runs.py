@@ -154,3 +154,32 @@ def test_ctrl_c_during_a_run_is_a_clean_exit(tmp_path: Path) -> None:
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
     assert not (out / ".armsync.lock").exists()
+
+
+def test_a_missing_optional_dependency_names_the_extra(tmp_path: Path) -> None:
+    # a plain install has no Pinocchio, MuJoCo or Dask: block their imports in a fresh process
+    code = """
+import sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("pinocchio", "mujoco", "distributed"):
+            raise ModuleNotFoundError(f"No module named {name!r}")
+        return None
+sys.meta_path.insert(0, Block())
+import importlib.util
+importlib.util.find_spec = lambda name, *a: None if name == "mujoco" else _find(name, *a)
+from armsync.cli import main
+codes = [main(["run", "paper", "--out", sys.argv[1] + "/a", "--t-end", "0.2", "--quiet"]),
+         main(["run", "ur5-to-ur10", "--out", sys.argv[1] + "/b", "--quiet"]),
+         main(["run", "paper-mujoco", "--out", sys.argv[1] + "/c", "--quiet"])]
+print(codes)
+"""
+    code = code.replace("import importlib.util\n", "import importlib.util\n"
+                        "_find = importlib.util.find_spec\n")
+    done = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
+                          text=True, timeout=300)
+    assert done.stdout.strip() == "[0, 2, 2]", done.stderr
+    assert "leader.model: 'urdf' needs the optional extra: pip install 'armsync[urdf]'" \
+        in done.stderr
+    assert "plant.backend: 'mujoco' needs the optional extra" in done.stderr
+    assert "internal error" not in done.stderr

@@ -279,25 +279,6 @@ def _compare(args: argparse.Namespace) -> int:
 _PRODUCERS = ("run", "theory", "sweep-gains", "sweep", "compare")
 
 
-def _record_command(args: argparse.Namespace, argv: list[str], started: float,
-                    status: int) -> None:
-    """Write ``OUT/command.json``: the command line, directory, times, exit status."""
-    import datetime
-    import platform
-    import shlex
-    from importlib.metadata import version
-
-    from armsync.atomic import write_text_atomic
-
-    doc = {"command": shlex.join(["armsync", *argv]), "argv": ["armsync", *argv],
-           "cwd": os.getcwd(),
-           "started_utc": datetime.datetime.fromtimestamp(started, datetime.UTC).isoformat(
-               timespec="seconds"),
-           "wall_time_s": round(time.time() - started, 3), "exit_status": status,
-           "armsync": version("armsync"), "python": platform.python_version()}
-    write_text_atomic(args.out / "command.json", json.dumps(doc, indent=2) + "\n")
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``armsync`` console script."""
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -329,12 +310,12 @@ def _claimed_dispatch(args: argparse.Namespace, argv: list[str], started: float)
     """The subcommand, on its output directory checked and locked (:mod:`armsync.outdir`)."""
     if args.command not in _PRODUCERS:
         return _dispatch(args)
-    from armsync.outdir import claimed
+    from armsync.outdir import claimed, record_command
 
     with claimed(args.out, force=args.force,
                  resumable="sweep.json" if args.command == "sweep" else None):
         status = _dispatch(args)
-        _record_command(args, argv, started, status)
+        record_command(args.out, argv, started, status)
     return status
 
 

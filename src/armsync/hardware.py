@@ -45,6 +45,12 @@ class PlantSettings:
             raise ValueError("plant.timestep: must be > 0")
         if self.integrator not in ("RK4", "Euler", "implicit", "implicitfast"):
             raise ValueError(f"plant.integrator: unknown MuJoCo integrator {self.integrator!r}")
+        if self.backend == "mujoco":
+            from importlib.util import find_spec
+
+            if find_spec("mujoco") is None:
+                raise ValueError("plant.backend: 'mujoco' needs the optional extra: pip install "
+                                 "'armsync[mujoco]'")
 
 
 @dataclass(frozen=True)

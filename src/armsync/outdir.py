@@ -109,3 +109,23 @@ def claimed(out: Path, *, force: bool = False, resumable: str | None = None
         lock.unlink(missing_ok=True)
         if created and not any(out.iterdir()):
             out.rmdir()  # refused or failed before writing anything: leave no trace
+
+
+def record_command(out: Path, argv: list[str], started: float, status: int) -> None:
+    """Write ``OUT/command.json``: the command line, directory, times, exit status."""
+    import datetime
+    import json
+    import platform
+    import shlex
+    import time
+    from importlib.metadata import version
+
+    from armsync.atomic import write_text_atomic
+
+    doc = {"command": shlex.join(["armsync", *argv]), "argv": ["armsync", *argv],
+           "cwd": os.getcwd(),
+           "started_utc": datetime.datetime.fromtimestamp(started, datetime.UTC).isoformat(
+               timespec="seconds"),
+           "wall_time_s": round(time.time() - started, 3), "exit_status": status,
+           "armsync": version("armsync"), "python": platform.python_version()}
+    write_text_atomic(out / "command.json", json.dumps(doc, indent=2) + "\n")

@@ -32,15 +32,23 @@ from armsync.path import TrapezoidalPath
 
 #: Arm model classes by the ``model`` key of a ``[leader]``/``[follower]`` table.
 ARM_KINDS: dict[str, type] = {"planar2": Planar2}
+#: The model kinds, and the optional extra that provides each beyond the core.
+KIND_EXTRAS = {"planar2": None, "urdf": "urdf"}
 
 
-def _arm_kinds() -> dict[str, type]:
-    """``planar2`` always; ``urdf`` when Pinocchio is importable (loaded on first use)."""
-    if "urdf" not in ARM_KINDS:
-        from armsync.models.pinocchio_arm import PinocchioArm
-
+def _arm_kind(table: str, kind: str) -> type:
+    """The class of ``model = kind``; ``urdf`` is loaded on first use (it needs Pinocchio)."""
+    if kind not in KIND_EXTRAS:
+        raise ScenarioError(f"{table}.model: expected one of {', '.join(KIND_EXTRAS)}, "
+                            f"got {kind!r}")
+    if kind == "urdf" and "urdf" not in ARM_KINDS:
+        try:
+            from armsync.models.pinocchio_arm import PinocchioArm
+        except ModuleNotFoundError as exc:
+            raise ScenarioError(f"{table}.model: 'urdf' needs the optional extra: pip install "
+                                f"'armsync[urdf]' ({exc})") from None
         ARM_KINDS["urdf"] = PinocchioArm
-    return ARM_KINDS
+    return ARM_KINDS[kind]
 
 
 _TOP_KEYS = {"name", "description", "base"}
@@ -136,10 +144,7 @@ def _fields(cls: type) -> dict[str, dataclasses.Field[Any]]:
 def _arm_class(table: str, values: dict[str, Any]) -> tuple[type, dict[str, Any]]:
     values = dict(values)
     kind = values.pop("model", "planar2")
-    kinds = _arm_kinds()
-    if kind not in kinds:
-        raise ScenarioError(f"{table}.model: expected one of {', '.join(kinds)}, got {kind!r}")
-    cls = kinds[kind]
+    cls = _arm_kind(table, kind)
     if kind == "urdf":  # TOML lists to the tuples the dataclass documents
         for key in ("base_gravity", "q_seed", "orientation_reference"):
             if isinstance(values.get(key), list):

@@ -44,6 +44,10 @@ import numpy as np
 from armsync.atomic import write_text_atomic
 from armsync.errors import InputError
 from armsync.scenario import _TABLES, ScenarioError, from_dict, resolve
+from armsync.sweeps import builtin_sweep_path, builtin_sweeps
+
+__all__ = ["Sweep", "SweepError", "builtin_sweep_path", "builtin_sweeps", "load_sweep",
+           "run_sweep"]
 
 _SWEEP_KEYS = {"name", "description", "base", "seed", "seeds", "overrides", "grid", "list",
                "random"}
@@ -264,7 +268,11 @@ def _pending(sweep: Sweep, out: Path) -> list[Point]:
 def _iter_results(sweep: Sweep, todo: list[Point], workers: int, scheduler: str | None,
                   keep: str | None) -> Iterator[dict[str, Any]]:
     if scheduler:
-        from distributed import Client, as_completed
+        try:
+            from distributed import Client, as_completed
+        except ModuleNotFoundError:
+            raise SweepError("--scheduler: a Dask cluster needs the optional extra: pip "
+                             "install 'armsync[dask]'") from None
 
         with Client(scheduler) as client:
             futures = [client.submit(run_point, sweep.base_raw, p, keep, pure=False)
@@ -382,18 +390,3 @@ def summary(rows: list[dict[str, Any]]) -> str:
             lines.append(f"{col:38s} min {min(vals):.3e}  median {np.median(vals):.3e}  "
                          f"max {max(vals):.3e}")
     return "\n".join(lines)
-
-
-def builtin_sweeps() -> list[str]:
-    """Names of the built-in example sweeps."""
-    from importlib import resources
-    return sorted(f.name.removesuffix(".toml") for f in resources.files("armsync.sweeps")
-                  .iterdir() if f.name.endswith(".toml"))
-
-
-def builtin_sweep_path(name: str) -> Path:
-    """Path of a built-in sweep file."""
-    from importlib import resources
-    return Path(str(resources.files("armsync.sweeps").joinpath(f"{name}.toml")))
-
-
