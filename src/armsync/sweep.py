@@ -42,8 +42,8 @@ from typing import Any
 import numpy as np
 
 from armsync.atomic import write_text_atomic
-from armsync.errors import InputError
-from armsync.scenario import _TABLES, ScenarioError, from_dict, resolve
+from armsync.scenario import ScenarioError, from_dict, resolve
+from armsync.sweep_spec import SweepError, _check_key, _combinations, _set, table
 from armsync.sweeps import builtin_sweep_path, builtin_sweeps
 
 __all__ = ["Sweep", "SweepError", "builtin_sweep_path", "builtin_sweeps", "load_sweep",
@@ -51,11 +51,6 @@ __all__ = ["Sweep", "SweepError", "builtin_sweep_path", "builtin_sweeps", "load_
 
 _SWEEP_KEYS = {"name", "description", "base", "seed", "seeds", "overrides", "grid", "list",
                "random"}
-DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice", "integers")
-
-
-class SweepError(InputError):
-    """An invalid sweep file; the message names the key."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,79 +78,6 @@ class Sweep:
     digest: str
 
 
-def _set(raw: dict[str, Any], dotted: str, value: Any) -> None:  # nested tables are copied
-    *tables, field = dotted.split(".")
-    node = raw
-    for name in tables:
-        node[name] = dict(node.get(name) or {})
-        node = node[name]
-    node[field] = value
-
-
-def _check_key(key: str, where: str) -> None:
-    table, dot, field = key.partition(".")
-    if not dot or table not in _TABLES or not field:
-        raise SweepError(f"{where}.{key}: not a scenario field (expected table.field with a "
-                         f"table among {', '.join(_TABLES)})")
-
-
-def _draw(spec: Any, key: str, count: int, rng: np.random.Generator) -> list[Any]:
-    if not isinstance(spec, dict) or spec.get("dist") not in DISTRIBUTIONS:
-        raise SweepError(f"random.{key}: expected a table with dist = one of "
-                         f"{', '.join(DISTRIBUTIONS)}")
-    dist = spec["dist"]
-    try:
-        if dist == "choice":
-            values = spec["values"]
-            return [values[int(i)] for i in rng.integers(0, len(values), count)]
-        if dist == "integers":
-            return [int(v) for v in rng.integers(spec["low"], spec["high"], count)]
-        low, high = np.asarray(spec.get("low", 0.0), float), np.asarray(spec.get("high", 1.0),
-                                                                        float)
-        if dist == "uniform":
-            arr = rng.uniform(low, high, (count, *low.shape))
-        elif dist == "loguniform":
-            arr = np.exp(rng.uniform(np.log(low), np.log(high), (count, *low.shape)))
-        else:
-            arr = rng.normal(np.asarray(spec["mean"], float), np.asarray(spec["std"], float),
-                             (count, *np.shape(spec["mean"])))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise SweepError(f"random.{key}: bad parameters for {dist!r}: {exc}") from None
-    return [v.tolist() if isinstance(v, np.ndarray) else float(v) for v in arr]
-
-
-def _combinations(doc: dict[str, Any], rng: np.random.Generator) -> list[dict[str, Any]]:
-    combos: list[dict[str, Any]] = [{}]
-    grid = doc.get("grid", {})
-    for key, values in grid.items():
-        _check_key(key, "grid")
-        if not isinstance(values, list) or not values:
-            raise SweepError(f"grid.{key}: expected a non-empty list of values")
-        combos = [{**c, key: v} for c in combos for v in values]
-    lists = doc.get("list", {})
-    if lists:
-        lengths = {len(v) if isinstance(v, list) else -1 for v in lists.values()}
-        if len(lengths) != 1 or -1 in lengths:
-            raise SweepError("list: every entry must be a list, all of the same length")
-        for key in lists:
-            _check_key(key, "list")
-        zipped = [dict(zip(lists, vals, strict=True)) for vals in zip(*lists.values(),
-                                                                      strict=True)]
-        combos = [{**c, **z} for c in combos for z in zipped]
-    rand = dict(doc.get("random", {}))
-    if rand:
-        count = rand.pop("count", None)
-        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-            raise SweepError("random.count: expected an integer >= 1")
-        draws = {}
-        for key, spec in rand.items():
-            _check_key(key, "random")
-            draws[key] = _draw(spec, key, count, rng)
-        combos = [{**c, **{k: v[i] for k, v in draws.items()}} for c in combos
-                  for i in range(count)]
-    return combos
-
-
 def load_sweep(path: str | Path) -> Sweep:
     """Parse and validate a sweep file; every point's scenario is built once here."""
     path = Path(path)
@@ -180,11 +102,12 @@ def load_sweep(path: str | Path) -> Sweep:
         base_raw = resolve(base_ref)
     except ScenarioError as exc:
         raise SweepError(f"base: {exc}") from None
-    for key, value in doc.get("overrides", {}).items():
+    for key, value in table(doc, "overrides").items():
         _check_key(key, "overrides")
         _set(base_raw, key, value)
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**31 - 1,)))
     combos = _combinations(doc, rng)
+    _validate_base(base_raw, {k for c in combos for k in c})
     points = []
     for i, combo in enumerate(combos):
         for rep in range(seeds):
@@ -206,6 +129,19 @@ def point_raw(base_raw: dict[str, Any], point: Point) -> dict[str, Any]:
     _set(raw, "sensors.seed", point.seed)
     raw["name"] = f"{raw.get('name', 'sweep')}-{point.key}"
     return raw
+
+
+def _validate_base(base_raw: dict[str, Any], varied: set[str]) -> None:
+    """The base with the overrides must be a valid scenario, but for the varied fields.
+
+    An error outside the fields the points vary is the sweep file's, not one point's.
+    """
+    try:
+        from_dict(json.loads(json.dumps(base_raw)))
+    except ScenarioError as exc:
+        field = str(exc).split(":", 1)[0]
+        if not any(field.startswith(k) or k.startswith(field) for k in varied):
+            raise SweepError(f"overrides (or base): {exc}") from None
 
 
 def _validate_types(base_raw: dict[str, Any], point: Point) -> None:

@@ -1,0 +1,47 @@
+"""A sweep file is validated before any point runs (issue 17, sweeps): each case below is
+exit 2 with the key named, not a table of failed points or a traceback."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from armsync.cli import main
+
+HEAD = 'name = "v"\nbase = "paper"\n'
+
+
+@pytest.mark.parametrize(("body", "message"), [
+    ('[overrides]\n"simulation.t_end" = "long"\n[grid]\n"virtual.L1" = [1.0, 2.0]\n',
+     "overrides (or base): simulation.t_end: expected a number"),
+    ('[random]\ncount = 2\n"virtual.L1" = {dist = "uniform", low = 1.0, high = 2.0, s = 3}\n',
+     "random.virtual.L1: unknown parameter 's' for 'uniform'"),
+    ('[random]\ncount = 2\n"follower_control.law" = {dist = "choice", values = "paper"}\n',
+     "random.follower_control.law: choice needs values = a non-empty list"),
+    ("grid = 3\n", "grid: expected a table"),
+    ("list = [1, 2]\n", "list: expected a table"),
+    ("overrides = 1\n", "overrides: expected a table"),
+    ('[random]\ncount = 2\n"sensors.noise_std" = {dist = "loguniform", low = -1.0, high = 1e-3}\n',
+     "random.sensors.noise_std: loguniform needs low and high > 0"),
+])
+def test_bad_sweep_files_are_refused_before_any_point(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], body: str, message: str) -> None:
+    path = tmp_path / "s.toml"
+    path.write_text(HEAD + body)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_value_only_some_points_get_wrong_is_still_a_failed_point(tmp_path: Path) -> None:
+    path = tmp_path / "s.toml"  # L1 = -1 is invalid for its point only: recorded, not refused
+    path.write_text(HEAD + '[overrides]\n"simulation.mode" = "sampled"\n"simulation.t_end" = '
+                    '0.2\n[grid]\n"virtual.L1" = [1.0, -1.0]\n')
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--quiet",
+                 "--workers", "1"]) == 0
+    import json
+
+    rows = [json.loads(p.read_text()) for p in sorted((tmp_path / "out" / "points").glob("*"))]
+    assert [r["status"] for r in rows] == ["ok", "failed"]
+    assert "virtual.L1" in rows[1]["error"]
