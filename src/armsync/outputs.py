@@ -61,8 +61,11 @@ def read_timeseries(path: Path) -> tuple[Array, dict[str, Array]]:
     ValueError
         If the header or the data are not of that form, or there are no samples.
     """
-    with open(path, encoding="utf-8") as f:
-        names = f.readline().strip().split(",")
+    try:
+        with open(path, encoding="utf-8") as f:
+            names = f.readline().strip().split(",")
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text file (CSV)") from None
     if names[0] != "t":
         raise InputError(f"{path}: expected a header row starting with 't', got {names[0]!r}")
     with warnings.catch_warnings():
@@ -75,6 +78,11 @@ def read_timeseries(path: Path) -> tuple[Array, dict[str, Array]]:
         raise InputError(f"{path}: no samples")
     if data.shape[1] != len(names):
         raise InputError(f"{path}: {len(names)} column names but {data.shape[1]} columns")
+    t = data[:, 0]
+    bad = np.flatnonzero(~np.isfinite(t) | np.r_[False, np.diff(t) <= 0])
+    if bad.size:  # a row is the line after the header: row 1 is the first sample
+        raise InputError(f"{path}: row {bad[0] + 1}, column t: the times must be finite and "
+                         f"increasing, got {t[bad[0]]!r}")
     groups: dict[str, list[tuple[int, int]]] = {}
     for col, name in enumerate(names[1:], start=1):
         base, _, k = name.rpartition("_")

@@ -37,8 +37,19 @@ class OutputDir:
     images: list[Path] = field(default_factory=list)
 
 
+def _read(path: Path, parse: Any, what: str) -> Any:
+    """``parse(path)``; a file that is not ``what`` is an :class:`InputError` naming it."""
+    try:
+        return parse(path)
+    except InputError:
+        raise
+    except (ValueError, OSError) as exc:  # JSON, TOML, Parquet, UTF-8 errors are ValueErrors
+        raise InputError(f"{path}: not a readable {what} ({type(exc).__name__}: {exc})") from None
+
+
 def _json(path: Path) -> Any:
-    return json.loads(path.read_text()) if path.is_file() else None
+    return _read(path, lambda p: json.loads(p.read_text("utf-8")), "JSON file") \
+        if path.is_file() else None
 
 
 def _csv_rows(path: Path) -> list[dict[str, Any]]:
@@ -48,7 +59,7 @@ def _csv_rows(path: Path) -> list[dict[str, Any]]:
         except ValueError:
             return text or None
 
-    with path.open(newline="") as f:
+    with path.open(newline="", encoding="utf-8") as f:
         return [{k: value(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
@@ -66,7 +77,8 @@ def load_output_dir(path: Path) -> OutputDir:
         raise InputError(f"DIR: {path} is not a directory")
     kind = _kind(path)
     scen = path / "scenario.toml"
-    scenario = tomllib.loads(scen.read_text()) if scen.is_file() else None
+    scenario = (_read(scen, lambda p: tomllib.loads(p.read_text("utf-8")), "TOML file")
+                if scen.is_file() else None)
     signals: dict[str, Array] = {}
     rows: list[dict[str, Any]] = []
     extra: dict[str, Any] = {}
@@ -74,19 +86,20 @@ def load_output_dir(path: Path) -> OutputDir:
         ts = path / "timeseries.csv"
         if not ts.is_file():
             raise InputError(f"DIR: {path} has metrics.json but no timeseries.csv")
-        t, signals = read_timeseries(ts)
+        t, signals = _read(ts, read_timeseries, "time-series CSV")
         signals["t"] = t
         extra["stability"] = _json(path / "stability.json")
     elif kind == "comparison":
-        rows = _csv_rows(path / "comparison.csv")
+        rows = _read(path / "comparison.csv", _csv_rows, "CSV table")
     elif kind == "sweep-gains":
-        rows = _csv_rows(path / "gain_sweep.csv")
+        rows = _read(path / "gain_sweep.csv", _csv_rows, "CSV table")
         extra["gain_sweep"] = _json(path / "gain_sweep.json")
     else:
         import pyarrow.parquet as pq
 
         table = path / "results.parquet"
-        rows = pq.read_table(table).to_pylist() if table.is_file() else []
+        rows = (_read(table, lambda p: pq.read_table(p).to_pylist(), "Parquet table")
+                if table.is_file() else [])
         extra["sweep"] = _json(path / "sweep.json")
         extra["timings"] = _json(path / "timings.json")
     images = sorted(p for p in path.iterdir() if p.suffix in (".png", ".gif"))
