@@ -45,3 +45,47 @@ def test_a_value_only_some_points_get_wrong_is_still_a_failed_point(tmp_path: Pa
     rows = [json.loads(p.read_text()) for p in sorted((tmp_path / "out" / "points").glob("*"))]
     assert [r["status"] for r in rows] == ["ok", "failed"]
     assert "virtual.L1" in rows[1]["error"]
+
+
+def _sweep_file(tmp_path: Path) -> Path:
+    path = tmp_path / "s.toml"
+    path.write_text(HEAD + '[overrides]\n"simulation.mode" = "sampled"\n"simulation.t_end" = '
+                    '0.2\n[grid]\n"virtual.L1" = [1.0, 2.0]\n')
+    return path
+
+
+@pytest.mark.parametrize("kind", ["no-scheme", "nobody-listens", "not-dask"])
+def test_a_wrong_scheduler_is_exit_2_within_seconds(tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str],
+                                                    kind: str) -> None:
+    import socket
+    import threading
+    import time
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    port = server.getsockname()[1]
+    if kind == "not-dask":  # something else answers: an HTTP-like server sending garbage
+        server.listen()
+
+        def answer() -> None:
+            while True:
+                try:
+                    conn, _ = server.accept()
+                except OSError:
+                    return
+                conn.sendall(b"HTTP/1.0 200 OK\r\n\r\n" + b"\xff" * 4096)
+                conn.close()
+        threading.Thread(target=answer, daemon=True).start()
+    else:
+        server.close()  # nobody listens on that port
+    address = {"no-scheme": f"127.0.0.1:{port}"}.get(kind, f"tcp://127.0.0.1:{port}")
+    start = time.monotonic()
+    try:
+        code = main(["sweep", str(_sweep_file(tmp_path)), "--out", str(tmp_path / "out"),
+                     "--quiet", "--scheduler", address])
+    finally:
+        server.close()
+    assert code == 2 and time.monotonic() - start < 30.0
+    err = capsys.readouterr().err
+    assert "--scheduler: " in err and "Traceback" not in err and address in err

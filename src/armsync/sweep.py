@@ -204,17 +204,9 @@ def _pending(sweep: Sweep, out: Path) -> list[Point]:
 def _iter_results(sweep: Sweep, todo: list[Point], workers: int, scheduler: str | None,
                   keep: str | None) -> Iterator[dict[str, Any]]:
     if scheduler:
-        try:
-            from distributed import Client, as_completed
-        except ModuleNotFoundError:
-            raise SweepError("--scheduler: a Dask cluster needs the optional extra: pip "
-                             "install 'armsync[dask]'") from None
+        from armsync.sweep_dask import dask_results
 
-        with Client(scheduler) as client:
-            futures = [client.submit(run_point, sweep.base_raw, p, keep, pure=False)
-                       for p in todo]
-            for fut in as_completed(futures):
-                yield fut.result()
+        yield from dask_results(scheduler, run_point, todo, sweep.base_raw, keep)
         return
     if workers <= 1:
         for p in todo:
