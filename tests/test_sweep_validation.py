@@ -89,3 +89,28 @@ def test_a_wrong_scheduler_is_exit_2_within_seconds(tmp_path: Path,
     assert code == 2 and time.monotonic() - start < 30.0
     err = capsys.readouterr().err
     assert "--scheduler: " in err and "Traceback" not in err and address in err
+
+
+def test_resume_does_not_trust_the_directory(tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    path, out = _sweep_file(tmp_path), tmp_path / "out"
+    argv = ["sweep", str(path), "--out", str(out), "--quiet", "--workers", "1"]
+    assert main(argv) == 0
+    points = sorted((out / "points").glob("*.json"))
+    points[0].write_text("{cut sh")  # a corrupt outcome: run again
+    (out / "points" / "00099-000.json").write_text(json.dumps({"point": 99, "rep": 0}))
+    (out / "points" / ".00001-000.json.abc.tmp").write_text("debris")
+    (out / "command.json").unlink()  # as an interrupted sweep has none
+    assert main(argv) == 0
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(out / "results.parquet").to_pylist()
+    assert [r["point"] for r in table] == [0, 1]  # the stray point 99 is not a row
+    assert json.loads(points[0].read_text())["status"] == "ok"
+    assert not list((out / "points").glob(".*.tmp"))
+    (out / "sweep.json").write_text("garbage")
+    (out / "command.json").unlink()
+    assert main(argv) == 2
+    assert "sweep.json is not a readable sweep record" in capsys.readouterr().err

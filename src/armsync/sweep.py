@@ -196,9 +196,26 @@ def run_point(base_raw: dict[str, Any], point: Point, keep_dir: str | None = Non
     return row
 
 
+def _read_point(path: Path, point: Point) -> dict[str, Any] | None:
+    """The outcome in ``path`` if it is readable and is ``point``'s, else ``None``."""
+    try:
+        row = json.loads(path.read_text("utf-8"))
+    except (OSError, ValueError):
+        return None
+    ok = isinstance(row, dict) and (row.get("point"), row.get("rep")) == (point.index, point.rep)
+    return row if ok else None
+
+
 def _pending(sweep: Sweep, out: Path) -> list[Point]:
-    done = {p.stem for p in (out / "points").glob("*.json")}
-    return [p for p in sweep.points if p.key not in done]
+    """The points without a readable outcome (a corrupt one is removed and run again)."""
+    todo = []
+    for p in sweep.points:
+        path = out / "points" / f"{p.key}.json"
+        if path.is_file() and _read_point(path, p) is None:
+            path.unlink()
+        if not path.is_file():
+            todo.append(p)
+    return todo
 
 
 def _iter_results(sweep: Sweep, todo: list[Point], workers: int, scheduler: str | None,
@@ -230,8 +247,15 @@ def run_sweep(sweep: Sweep, out: Path, *, workers: int = 1, scheduler: str | Non
     out.mkdir(parents=True, exist_ok=True)
     (out / "points").mkdir(exist_ok=True)
     meta = out / "sweep.json"
+    for debris in (out / "points").glob(".*.tmp"):  # a write cut short by a kill
+        debris.unlink(missing_ok=True)
     if meta.exists():
-        old = json.loads(meta.read_text())
+        try:
+            old = json.loads(meta.read_text("utf-8"))
+            assert isinstance(old, dict)
+        except (ValueError, AssertionError):
+            raise SweepError(f"--out: {meta} is not a readable sweep record; use --force to "
+                             "start the sweep again") from None
         if old.get("digest") != sweep.digest:
             raise SweepError(f"--out: {out} holds another sweep ({old.get('name')}); "
                              "use a new directory")
@@ -257,7 +281,7 @@ def run_sweep(sweep: Sweep, out: Path, *, workers: int = 1, scheduler: str | Non
             bar.update(1)
     if bar is not None:
         bar.close()
-    rows = collect(out)
+    rows = collect(out, sweep)
     write_table(rows, out / "results.parquet")
     elapsed = time.perf_counter() - t0
     write_text_atomic(out / "timings.json", json.dumps(
@@ -267,11 +291,19 @@ def run_sweep(sweep: Sweep, out: Path, *, workers: int = 1, scheduler: str | Non
     return rows
 
 
-def collect(out: Path) -> list[dict[str, Any]]:
-    """All finished outcomes in ``out/points`` as table rows (timing columns dropped)."""
+def collect(out: Path, sweep: Sweep | None = None) -> list[dict[str, Any]]:
+    """The finished outcomes in ``out/points`` as table rows (timing columns dropped).
+
+    With ``sweep``, only its points' readable outcomes: a stray file is not a row.
+    """
     rows = []
-    for f in sorted((out / "points").glob("*.json")):
-        row = json.loads(f.read_text())
+    if sweep is None:
+        found = [json.loads(f.read_text()) for f in sorted((out / "points").glob("*.json"))]
+    else:
+        found = [_read_point(out / "points" / f"{p.key}.json", p) for p in sweep.points]
+    for row in found:
+        if row is None:
+            continue
         row.pop("wall_time_s", None)
         row.pop("traceback", None)
         rows.append(row)
