@@ -114,3 +114,79 @@ def test_resume_does_not_trust_the_directory(tmp_path: Path,
     (out / "command.json").unlink()
     assert main(argv) == 2
     assert "sweep.json is not a readable sweep record" in capsys.readouterr().err
+
+
+def _slow_sweep(tmp_path: Path, count: int = 8) -> Path:
+    path = tmp_path / "slow.toml"  # numpy-path points: ~1 s each, so a signal lands mid-sweep
+    gains = ", ".join(str(1.0 + 0.25 * k) for k in range(count))
+    path.write_text(HEAD + '[overrides]\n"simulation.mode" = "sampled"\n"simulation.t_end" = '
+                    f'1.0\n"simulation.backend" = "numpy"\n[grid]\n"virtual.L1" = [{gains}]\n')
+    return path
+
+
+def _children(pid: int) -> list[int]:
+    import subprocess
+
+    done = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True,
+                          text=True)
+    return [int(p) for p in done.stdout.split()]
+
+
+def _alive(pid: int) -> bool:
+    import os
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    stat = Path(f"/proc/{pid}/stat")
+    return stat.exists() and stat.read_text().split()[2] != "Z"
+
+
+def test_sigterm_stops_every_worker_and_the_sweep_resumes(tmp_path: Path) -> None:
+    import json
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path, out = _slow_sweep(tmp_path), tmp_path / "out"
+    argv = [sys.executable, "-m", "armsync", "sweep", str(path), "--out", str(out), "--quiet",
+            "--workers", "2"]
+    proc = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list((out / "points").glob("*.json"))) < 1:
+        time.sleep(0.2)
+    workers = _children(proc.pid)
+    assert len(workers) >= 2
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "terminated" in err and "Traceback" not in err
+    time.sleep(1.0)
+    assert not [w for w in workers if _alive(w)]  # no orphaned, blocked worker
+    done = len(list((out / "points").glob("*.json")))
+    assert 1 <= done < 8 and not (out / ".armsync.lock").exists()
+    assert subprocess.run(argv, capture_output=True, timeout=300).returncode == 0  # resumed
+    rows = [json.loads(p.read_text()) for p in sorted((out / "points").glob("*.json"))]
+    assert len(rows) == 8 and {r["status"] for r in rows} == {"ok"}
+
+
+def test_a_killed_worker_is_reported_not_a_bug(tmp_path: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path, out = _slow_sweep(tmp_path, 40), tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "armsync", "sweep", str(path), "--out",
+                             str(out), "--quiet", "--workers", "2"], stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list((out / "points").glob("*.json"))) < 1:
+        time.sleep(0.1)
+    import os
+
+    os.kill(_children(proc.pid)[0], signal.SIGKILL)  # the sweep has 39 points left
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 3 and "a sweep worker process died" in err
+    assert "internal error" not in err

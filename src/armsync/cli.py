@@ -11,7 +11,9 @@ import argparse
 import dataclasses
 import json
 import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -24,7 +26,7 @@ from armsync.cli_parser import (
     _parser,
 )
 from armsync.config import Scenario
-from armsync.errors import InputError
+from armsync.errors import InputError, Stopped
 from armsync.result import Result
 from armsync.scenario import builtin_text, load_scenario, scenario_names
 
@@ -222,28 +224,14 @@ def _sweep(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     rows = run_sweep(sweep, args.out, workers=args.workers, scheduler=args.scheduler,
                      keep_results=args.keep_results, progress=not args.quiet)
-    _robustness(sweep.name, sweep.base_raw, rows, args.out)
+    from armsync.analysis.robustness import write_study
+
+    write_study(sweep.name, sweep.base_raw, rows, args.out)
     if not args.quiet:
         print(summary(rows))
         print(f"  {len(rows)} points in {time.perf_counter() - t0:.1f} s; wrote "
               f"{args.out}/results.parquet")
     return 0
-
-
-def _robustness(name: str, base_raw: dict[str, Any], rows: list[dict[str, Any]],
-                out: Path) -> None:
-    """``robustness.md`` and ``robustness.png`` of a sweep over the controller's model error."""
-    from armsync.analysis import robustness
-    from armsync.atomic import write_text_atomic
-    from armsync.plots import robustness_figure, save_figure
-
-    if not robustness.is_model_error_sweep(rows):
-        return
-    table = robustness.robustness_table(rows, base_raw)
-    write_text_atomic(out / "robustness.md", f"# {name}: sync error against the controller's "
-                      f"model error\n\n{robustness.markdown(table)}")
-    save_figure(robustness_figure(table, f"{name}: sync error vs model error"),
-                out / "robustness.png")
 
 
 def _compare(args: argparse.Namespace) -> int:
@@ -284,14 +272,19 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
     started = time.time()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)  # a clean stop, as for Ctrl-C
     try:
         status = _claimed_dispatch(args, argv, started)
     except InputError as exc:
         print(f"armsync: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("armsync: interrupted (Ctrl-C); the output directory keeps what was written "
-              "before", file=sys.stderr)
+    except Stopped as exc:
+        print(f"armsync: stopped: {exc}", file=sys.stderr)
+        return EXIT_STOPPED
+    except KeyboardInterrupt as exc:
+        print(f"armsync: {'terminated' if isinstance(exc, _Terminated) else 'interrupted'};"
+              " the output directory keeps what was written before", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # the reader went away (`armsync scenarios | head`): not a bug
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -304,6 +297,14 @@ def main(argv: list[str] | None = None) -> int:
               "traceback above", file=sys.stderr)
         return EXIT_INTERNAL
     return status
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that every ``finally`` runs."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise _Terminated
 
 
 def _claimed_dispatch(args: argparse.Namespace, argv: list[str], started: float) -> int:

@@ -9,3 +9,11 @@ from __future__ import annotations
 
 class InputError(ValueError):
     """Invalid input (scenario, sweep file, option, directory); the message names the field."""
+
+
+class Stopped(RuntimeError):
+    """A command stopped by its environment (a killed worker process).
+
+    Neither the input nor a bug: the command line reports it with exit status 3, and what
+    was done is kept.
+    """

@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from armsync.atomic import write_text_atomic
+from armsync.errors import Stopped
 from armsync.scenario import ScenarioError, from_dict, resolve
 from armsync.sweep_spec import SweepError, _check_key, _combinations, _set, table
 from armsync.sweeps import builtin_sweep_path, builtin_sweeps
@@ -231,11 +232,20 @@ def _iter_results(sweep: Sweep, todo: list[Point], workers: int, scheduler: str 
         return
     from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures import as_completed as cf_completed
+    from concurrent.futures.process import BrokenProcessPool
 
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers)
+    try:
         futs = [pool.submit(run_point, sweep.base_raw, p, keep) for p in todo]
         for fut in cf_completed(futs):
             yield fut.result()
+    except BrokenProcessPool:
+        raise Stopped("a sweep worker process died (killed, or out of memory); the points "
+                      "done so far are kept: run the same command again to resume") from None
+    finally:  # on Ctrl-C or SIGTERM too: no worker is left behind, blocked or orphaned
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def run_sweep(sweep: Sweep, out: Path, *, workers: int = 1, scheduler: str | None = None,
