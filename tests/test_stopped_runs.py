@@ -145,11 +145,12 @@ def test_ctrl_c_during_a_run_is_a_clean_exit(tmp_path: Path) -> None:
     import time
 
     out = tmp_path / "out"
-    slow = _write(tmp_path, "slow.toml", 'base = "paper"\n[simulation]\nbackend = "numpy"\n')
+    slow = _write(tmp_path, "slow.toml", 'base = "paper"\n[simulation]\nbackend = "numpy"\n'
+                  'mode = "sampled"\nt_end = 600.0\n')  # 10 min simulated: longer than 8 s
     proc = subprocess.Popen([sys.executable, "-m", "armsync", "run", str(slow), "--out",
                              str(out)], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
                             text=True)
-    time.sleep(8.0)  # imports done, the numpy run under way (it takes minutes)
+    time.sleep(8.0)  # imports done, the numpy run under way
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
