@@ -147,9 +147,11 @@ def test_ctrl_c_during_a_run_is_a_clean_exit(tmp_path: Path) -> None:
     out = tmp_path / "out"
     slow = _write(tmp_path, "slow.toml", 'base = "paper"\n[simulation]\nbackend = "numpy"\n'
                   'mode = "sampled"\nt_end = 600.0\n')  # 10 min simulated: longer than 8 s
+    # a shell's background job ignores SIGINT, and a child inherits that: give it Ctrl-C back
     proc = subprocess.Popen([sys.executable, "-m", "armsync", "run", str(slow), "--out",
                              str(out)], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
-                            text=True)
+                            text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(8.0)  # imports done, the numpy run under way
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
