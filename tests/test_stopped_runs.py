@@ -186,3 +186,22 @@ print(codes)
         in done.stderr
     assert "plant.backend: 'mujoco' needs the optional extra" in done.stderr
     assert "internal error" not in done.stderr
+
+
+def test_set_overrides_scenario_fields_from_the_command_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "out"
+    assert main(["run", "paper", "--out", str(out), "--quiet", "--mode", "sampled",
+                 "--t-end", "0.5", "--set", "virtual.L1=2.0", "--set", "follower.drive=torque",
+                 "--set", "follower_control.model.m_l1=60.0"]) == 0
+    import tomllib
+
+    written = tomllib.loads((out / "scenario.toml").read_text())
+    assert written["virtual"]["L1"] == [[2.0, 0.0], [0.0, 2.0]]
+    assert written["follower"]["drive"] == "torque"
+    assert written["follower_control"]["model"] == {"m_l1": 60.0}
+    for bad, message in (("virtual.L3=1", "virtual.L3: unknown key"),
+                         ("nodot=1", "--set nodot=1: expected TABLE.FIELD=VALUE"),
+                         ("virtual.L1=-1", "virtual.L1: must be positive definite")):
+        assert main(["run", "paper", "--out", str(tmp_path / "o2"), "--set", bad]) == 2
+        assert message in capsys.readouterr().err

@@ -8,7 +8,6 @@ diverged; all outputs are still written).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import signal
@@ -25,45 +24,11 @@ from armsync.cli_parser import (
     EXIT_USAGE,
     _parser,
 )
+from armsync.cli_scenario import _scenario, _with_overrides
 from armsync.config import Scenario
 from armsync.errors import InputError, Stopped
 from armsync.result import Result
 from armsync.scenario import builtin_text, load_scenario, scenario_names
-
-_OPTION_OF = {"simulation.t_end": "--t-end", "simulation.sample_rate_hz": "--rate",
-              "simulation.mode": "--mode", "follower_control.law": "--follower"}
-
-
-def _with_overrides(sc: Scenario, mode: str | None, rate: float | None,
-                    law: str | None = None, t_end: float | None = None) -> Scenario:
-    """``sc`` with the command-line overrides; an invalid one is an :class:`InputError`."""
-    try:
-        return _overridden(sc, mode, rate, law, t_end)
-    except ValueError as exc:
-        msg = str(exc)
-        given = {"simulation.t_end": t_end, "simulation.sample_rate_hz": rate,
-                 "simulation.mode": mode, "follower_control.law": law}
-        named = msg.split(":", 1)[0]
-        options = [option for field, option in _OPTION_OF.items()
-                   if given[field] is not None and field in named]
-        if options:
-            msg += f" (set by {' and '.join(options)} on the command line)"
-        raise InputError(msg) from None
-
-
-def _overridden(sc: Scenario, mode: str | None, rate: float | None, law: str | None,
-                t_end: float | None) -> Scenario:
-    if law is not None:
-        sc = dataclasses.replace(sc, follower_control=dataclasses.replace(
-            sc.follower_control, law=law))  # type: ignore[arg-type]
-    sim = sc.simulation
-    if mode is not None:
-        sim = dataclasses.replace(sim, mode=mode)  # type: ignore[arg-type]
-    if rate is not None:
-        sim = dataclasses.replace(sim, sample_rate_hz=rate)
-    if t_end is not None:
-        sim = dataclasses.replace(sim, t_end=t_end)
-    return dataclasses.replace(sc, simulation=sim)
 
 
 def _summary(metrics: dict[str, Any], out: Path, mode: str, files: list[str]) -> str:
@@ -116,7 +81,7 @@ def _run(args: argparse.Namespace) -> int:
     from armsync.analysis.metrics import compute_metrics
     from armsync.outputs import save_result
 
-    sc = _with_overrides(load_scenario(args.scenario), args.mode, args.rate, args.follower,
+    sc = _with_overrides(_scenario(args), args.mode, args.rate, args.follower,
                          args.t_end)
     result = _simulate(sc, args.quiet)
     files = [p.name for p in save_result(result, args.out).values()] + ["command.json"]
@@ -144,7 +109,7 @@ def _theory(args: argparse.Namespace) -> int:
     from armsync.outputs import save_result
     from armsync.plots import lyapunov_figure, save_figure
 
-    sc = _with_overrides(load_scenario(args.scenario), None, None, args.follower, args.t_end)
+    sc = _with_overrides(_scenario(args), None, None, args.follower, args.t_end)
     result = _simulate(sc, args.quiet)
     report, series = stability_report(result, delta_v=args.delta_v, delta_e=args.delta_e,
                                       ell=args.ell, V_M=args.V_M)
@@ -183,7 +148,7 @@ def _sweep_gains(args: argparse.Namespace) -> int:
     from armsync.plots import gain_sweep_figure, save_figure
     from armsync.progress import count_bar
 
-    sc = _with_overrides(load_scenario(args.scenario), args.mode, None, args.follower,
+    sc = _with_overrides(_scenario(args), args.mode, None, args.follower,
                          args.t_end)
     ks = args.k or DEFAULT_KS
     with count_bar(len(ks) * len(args.rules), "sweep-gains", "run", args.quiet) as done:
@@ -242,7 +207,7 @@ def _compare(args: argparse.Namespace) -> int:
     from armsync.plots import comparison_figure, save_figure
     from armsync.progress import count_bar
 
-    sc = _with_overrides(load_scenario(args.scenario), None, None, None, args.t_end)
+    sc = _with_overrides(_scenario(args), None, None, None, args.t_end)
     sources, conditions = args.sources or SOURCES, args.conditions or tuple(CONDITIONS)
     with count_bar(len(sources) * len(conditions) * args.seeds, "compare", "run",
                    args.quiet) as done:

@@ -58,6 +58,10 @@ def _command(sub: argparse._SubParsersAction, name: str, help_text: str,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     if target is not None:
         p.add_argument(target[0], help=target[1])
+        if target[0] == "scenario":
+            p.add_argument("--set", action="append", default=[], metavar="TABLE.FIELD=VALUE",
+                           help="override one scenario field, the value in TOML "
+                                "(e.g. --set virtual.L1=2.0 --set follower.drive='\"torque\"')")
     p.add_argument("--out", required=True, type=Path, help=out_help)
     p.add_argument("--force", action="store_true",
                    help="replace the outputs of an earlier command in --out as a whole")
