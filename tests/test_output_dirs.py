@@ -111,3 +111,5 @@ def test_an_interrupted_sweep_is_resumed_in_its_own_directory(tmp_path: Path) ->
     (out / "command.json").unlink()
     assert main(["sweep", str(sweep), "--out", str(out), "--quiet", "--workers", "1"]) == 0
     assert sorted((out / "points").glob("*.json")) == first
+    versions = json.loads((out / "versions.json").read_text())
+    assert versions["armsync"] and versions["numpy"]

@@ -293,6 +293,9 @@ def run_sweep(sweep: Sweep, out: Path, *, workers: int = 1, scheduler: str | Non
         bar.close()
     rows = collect(out, sweep)
     write_table(rows, out / "results.parquet")
+    from armsync.versions import installed_versions
+
+    write_text_atomic(out / "versions.json", json.dumps(installed_versions(), indent=2) + "\n")
     elapsed = time.perf_counter() - t0
     write_text_atomic(out / "timings.json", json.dumps(
         {"ran": len(todo), "elapsed_s": elapsed,
