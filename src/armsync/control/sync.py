@@ -150,7 +150,8 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
     def controller_step(P: Any, S: Any, t: float, c_m: Any, c: Any, q_m: Array, q: Array,
                         dq: Array, dx_m: Array, D: Array) -> None:
         q_v, z = advance_virtual(S, t)
-        advance_estimate(P, S, t)
+        if P["law"] == ADAPTIVE:  # the other laws leave theta at theta_0
+            advance_estimate(P, S, t)
         out = follower_side(P, c_m, c, q_m, q_v, z, q, dq, dx_m, S["theta"])
         store_virtual(S, t, q_v, z, out[1], out[2], out[11])
         write_diagnostics(D, out[0], out[3], out[4], out[5], out[6], z, out[7], out[8],
