@@ -149,8 +149,10 @@ def test_inverse_kinematics_and_rejections(ur5: PinocchioArm) -> None:
                         orientation_reference=(0.3, 0.2, -0.4)).inverse_kinematics(x)
     assert np.allclose(ur5.fk(q_ik), x, atol=1e-10)
     assert not ur5.reaches(np.array([3.0, 0, 0, 0, 0, 0]))
-    with pytest.raises(ValueError, match="lock_joints"):
-        PinocchioArm("z1", "gripperStator")
+    assert (PinocchioArm("z1", "gripperStator").n, PinocchioArm("z1", "gripperStator").m) \
+        == (7, 6)  # the gripper joint unlocked: a redundant arm
+    with pytest.raises(ValueError, match=r"5 joints .* 6 coordinates .*drop 1"):
+        PinocchioArm("so101", "gripper_frame_link", lock_joints={"gripper": 0.0})
     z1 = PinocchioArm("z1", "gripperStator", lock_joints={"jointGripper": 0.0})
     assert z1.n == 6
     with pytest.raises(ValueError, match="frame"):

@@ -68,8 +68,8 @@ def test_urdf_scenario_errors_name_the_field(tmp_path: Path) -> None:
         'base = "ur5-to-ur10"\n[leader]\nframe = "nope"\n': "leader.frame",
         'base = "ur5-to-ur10"\n[follower]\nurdf = "nope"\n': "follower.urdf",
         'base = "ur5-to-ur10"\n[leader]\nmodel = "sdf"\n': "leader.model",
-        'base = "ur5-to-ur10"\n[leader]\nurdf = "z1"\nframe = "gripperStator"\n':
-            "leader.urdf",
+        'base = "ur5-to-ur10"\n[leader]\nurdf = "so101"\nframe = "gripper_frame_link"\n'
+        'lock_joints = {gripper = 0.0}\n': "leader.coordinates: so101 has 5 joints",
         'base = "ur5-to-ur10"\n[initial]\nx = [3.0, 0, 0, 0, 0, 0]\n': "initial.x",
         'base = "ur5-to-ur10"\n[initial]\nx = [0.3, 0.2]\n': "initial.x",
     }

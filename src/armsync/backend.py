@@ -15,7 +15,7 @@ def _pose_pair(sc: Scenario) -> bool:
     arms = (sc.leader, sc.follower)
     return sc.follower_control.law != "adaptive" and all(
         type(a).__name__ == "PinocchioArm" and getattr(a, "coordinates", "") == "pose-zyx"
-        for a in arms)
+        and a.n == 6 for a in arms)  # n = m = 6: not a redundant arm
 
 
 def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused", "numpy"]:

@@ -12,19 +12,19 @@ References
 
 from __future__ import annotations
 
-import dataclasses
 import warnings
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
-from armsync.config_control import AdaptationSettings, controller_model
+from armsync.config_control import AdaptationSettings, controller_model, sub_table
 from armsync.config_leader import RecordedLeader, check_recorded, positive, vector
 from armsync.config_link import LinkSettings, check_link
 from armsync.config_mapping import ResolvedMap, WorkspaceMap, resolve_map
+from armsync.config_redundancy import NullspaceSettings, check_dimensions
 from armsync.hardware import ActuatorSettings, PlantSettings, SafetySettings, SensorSettings
-from armsync.models.base import ArmModel, Array
+from armsync.models.base import ArmModel, Array, coordinate_count
 from armsync.models.planar2 import Planar2
 from armsync.path import TrapezoidalPath
 
@@ -105,9 +105,11 @@ class VirtualGains:
 
     L1: Array
     L2: Array
+    pinv_damping: float = 0.01  # lambda [m] of Eq. (10)'s pseudo-inverse (n_m > m only)
     n: int = 2
 
     def __post_init__(self) -> None:
+        positive(self.pinv_damping, "virtual.pinv_damping")
         object.__setattr__(self, "L1", gain_matrix(self.L1, self.n, "virtual.L1"))
         object.__setattr__(self, "L2", gain_matrix(self.L2, self.n, "virtual.L2"))
         if float(np.min(np.linalg.eigvalsh(self.L2))) <= 0.25:
@@ -143,21 +145,15 @@ class FollowerGains:
     velocity_source: str = "virtual-manipulator"
     model: dict[str, Any] = field(default_factory=dict)
     adaptation: Any = field(default_factory=AdaptationSettings)
+    nullspace: Any = field(default_factory=NullspaceSettings)  # config_redundancy
     n: int = 2
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, dict):
             raise ValueError("follower_control.model: expected a table of [follower] keys")
-        if isinstance(self.adaptation, dict):
-            try:
-                object.__setattr__(self, "adaptation", AdaptationSettings(**self.adaptation))
-            except TypeError:
-                known = ", ".join(f.name for f in dataclasses.fields(AdaptationSettings))
-                bad = sorted(set(self.adaptation) - set(known.split(", ")))
-                raise ValueError(f"follower_control.adaptation.{bad[0] if bad else '?'}: "
-                                 f"unknown key; expected one of {known}") from None
-        elif not isinstance(self.adaptation, AdaptationSettings):
-            raise ValueError("follower_control.adaptation: expected a table")
+        for name, cls in (("adaptation", AdaptationSettings), ("nullspace", NullspaceSettings)):
+            object.__setattr__(self, name, sub_table(cls, getattr(self, name),
+                                                     f"follower_control.{name}"))
         for name in ("K_p", "K_d", "Lambda"):
             object.__setattr__(self, name, gain_matrix(getattr(self, name), self.n,
                                                        f"follower_control.{name}"))
@@ -322,11 +318,12 @@ class Scenario:
             if np.size(self.follower_control.adaptation.gamma) not in (1, 3, p):
                 raise ValueError(f"follower_control.adaptation.gamma: expected 1, 3 (inertia, "
                                  f"gravity, friction) or {p} numbers")
-        n = self.leader.n
+        check_dimensions(self)  # n != m arms (config_redundancy)
+        n = coordinate_count(self.leader)
         for name in ("torque_limit", "torque_rate_limit"):
             size = np.atleast_1d(np.asarray(getattr(self.actuators, name))).size
-            if size not in (1, n):
-                raise ValueError(f"actuators.{name}: expected one number or {n}")
+            if size not in (1, self.follower.n):
+                raise ValueError(f"actuators.{name}: expected one number or {self.follower.n}")
         if self.realistic and self.simulation.mode == "continuous":
             raise ValueError("simulation.mode: 'continuous' is the faithful ODE loop; a MuJoCo "
                              "plant, sensors or actuator limits need mode = 'sampled'")
@@ -350,8 +347,6 @@ class Scenario:
                                  f"sensor period {1.0 / fs} s")
         if self.sensors.jitter_s >= 1.0 / fs:
             raise ValueError("sensors.jitter_s: must be smaller than the sensor period")
-        if self.follower.n != n:
-            raise ValueError(f"follower: has {self.follower.n} joints, the leader {n}")
         for field_name in ("x_start", "x_end"):
             if len(getattr(self.path, field_name)) != n:
                 raise ValueError(f"path.{field_name}: expected {n} numbers, got "

@@ -30,6 +30,27 @@ def _number(value: Any, name: str, positive: bool = False) -> float:
     return float(value)
 
 
+def sub_table(cls: type, value: Any, name: str) -> Any:
+    """A sub-table of a config table (``[follower_control.adaptation]``) as ``cls``.
+
+    ``value`` is a dict of the TOML table, or already a ``cls``.
+
+    Raises
+    ------
+    ValueError
+        An unknown key (named, with the known ones) or a value that is not a table.
+    """
+    if isinstance(value, cls):
+        return value
+    if not isinstance(value, dict):
+        raise ValueError(f"{name}: expected a table")
+    known = [f.name for f in dataclasses.fields(cls)]
+    bad = sorted(set(value) - set(known))
+    if bad:
+        raise ValueError(f"{name}.{bad[0]}: unknown key; expected one of {', '.join(known)}")
+    return cls(**value)
+
+
 @dataclass(frozen=True)
 class AdaptationSettings:
     """Gains of (A1)-(A2) of :mod:`armsync.control.adaptive`.

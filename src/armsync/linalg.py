@@ -363,8 +363,8 @@ def _mat22(a, b, c, d):  # noqa: ANN001, ANN202
 
 
 def put(dst: Array, v: Array) -> None:
-    """``dst[:] = v``: store a vector (tuple or array) into an array row."""
-    dst[:] = v
+    """``dst[:len(v)] = v``: store a vector (tuple or array) into the head of an array row."""
+    dst[:len(v)] = v
 
 
 @overload(put)

@@ -12,6 +12,13 @@ becomes the operational-space model (3)
 This ``C_x`` keeps property P2 (``dM_x/dt - 2 C_x`` skew-symmetric) when ``C`` does.
 Every controller in the package takes its operational-space terms from here.
 
+A redundant arm (``J`` is ``m x n``, ``m < n``; issue 15) takes the dynamically consistent
+inverse ``Jbar = M^-1 J^T (J M^-1 J^T)^-1`` of [2]_ in place of ``J^-1``, so that
+``M_x = Jbar^T M Jbar = (J M^-1 J^T)^-1`` is Khatib's ``Lambda``, and a torque
+``tau_0`` acts only in the null space of the task through ``(I - J^T Jbar^T) tau_0``
+(:func:`nullspace_torque`), which gives no operational acceleration. The paper's
+theorems assume ``m = n`` (docs/theory.md).
+
 References
 ----------
 .. [1] E. Kyrkjebø and K. Y. Pettersen, "Operational space synchronization of two
@@ -24,9 +31,10 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from numba.extending import register_jitable
+from numba import types
+from numba.extending import overload, register_jitable
 
-from armsync.linalg import add_diag, inv, mm, mtv, mv, sigma_min, solve, sub, tr
+from armsync.linalg import _shape, add_diag, inv, mm, mtv, mv, sigma_min, solve, sub, tr
 from armsync.models.base import ArmModel, Array, arm_joint_dynamics
 
 
@@ -59,6 +67,41 @@ def dls_inverse(J: Array, threshold: float) -> Array:
     return inv(J)
 
 
+def is_square(J: Array) -> bool:
+    """Whether ``J`` has as many columns as rows (a compiled constant for static shapes)."""
+    return bool(J.shape[0] == J.shape[1])
+
+
+@overload(is_square)
+def _is_square(J):  # noqa: ANN001, ANN202
+    s = _shape(J)
+    if s is None and isinstance(J, types.Array):
+        return lambda J: J.shape[0] == J.shape[1]
+    square = s is None or s[0] == s[1]
+    return lambda J: square
+
+
+@register_jitable
+def damped_pinv(J: Array, damping: float) -> Array:
+    """``J^T (J J^T + damping^2 I)^-1``: the damped pseudo-inverse of a wide ``J``."""
+    return mm(tr(J), inv(add_diag(mm(J, tr(J)), damping * damping)))
+
+
+@register_jitable
+def task_inverse(J: Array, M: Array, dls_threshold: float) -> Array:
+    """``J^-1`` (:func:`dls_inverse`), or the dynamically consistent ``Jbar`` if ``m < n``."""
+    if is_square(J):
+        return dls_inverse(J, dls_threshold)
+    M_inv_JT = mm(inv(M), tr(J))
+    return mm(M_inv_JT, inv(mm(J, M_inv_JT)))  # Jbar = M^-1 J^T (J M^-1 J^T)^-1
+
+
+@register_jitable
+def nullspace_torque(J: Array, J_inv: Array, tau_0: Array) -> Array:
+    """``(I - J^T Jbar^T) tau_0``: ``tau_0`` seen only in the task's null space."""
+    return sub(tau_0, mtv(J, mtv(J_inv, tau_0)))
+
+
 @register_jitable
 def opspace_from_joint(
     M: Array, C: Array, F: Array, g: Array, J: Array, dJ: Array, dls_threshold: float = 0.0
@@ -66,9 +109,10 @@ def opspace_from_joint(
     """Map joint-space terms to operational space; returns ``(M_x, C_x, F_x, g_x, J^-1)``.
 
     Pure array function, Eq. (3). ``dls_threshold > 0`` replaces ``J^-1`` by
-    :func:`dls_inverse` near singularities.
+    :func:`dls_inverse` near singularities; a redundant arm takes ``Jbar``
+    (:func:`task_inverse`) and returns it in place of ``J^-1``.
     """
-    J_inv = dls_inverse(J, dls_threshold)
+    J_inv = task_inverse(J, M, dls_threshold)
     J_inv_T = tr(J_inv)
     M_x = mm(mm(J_inv_T, M), J_inv)  # (3)
     C_x = mm(mm(J_inv_T, sub(C, mm(mm(M, J_inv), dJ))), J_inv)  # (3)

@@ -84,6 +84,25 @@ class Result:
                       self.status, self.failure, self.wall_time_s, self.versions, self.hardware)
 
 
-def empty_signals(n_samples: int, n: int) -> dict[str, Array]:
-    """Preallocated, NaN-filled signal arrays."""
-    return {name: np.full((n_samples, n), np.nan) for name in SIGNALS}
+#: The leader's and the follower's joint-space signals; all others have ``m`` components.
+LEADER_JOINT_SIGNALS = frozenset({"q_m", "dq_m", "q_v", "tau_m"})
+FOLLOWER_JOINT_SIGNALS = frozenset({"q", "dq", "tau"})
+
+
+def signal_width(name: str, sc: Scenario) -> int:
+    """Components of signal ``name``: the leader's or follower's joints, or ``m``."""
+    from armsync.models.base import coordinate_count
+
+    if name in LEADER_JOINT_SIGNALS:
+        return sc.leader.n
+    return sc.follower.n if name in FOLLOWER_JOINT_SIGNALS else coordinate_count(sc.leader)
+
+
+def row_width(sc: Scenario) -> int:
+    """Width of the engines' sample rows: the widest signal, ``max(n_m, n)`` (>= ``m``)."""
+    return max(sc.leader.n, sc.follower.n)
+
+
+def empty_signals(n_samples: int, sc: Scenario) -> dict[str, Array]:
+    """Preallocated, NaN-filled signal arrays, each of :func:`signal_width` components."""
+    return {name: np.full((n_samples, signal_width(name, sc)), np.nan) for name in SIGNALS}

@@ -35,6 +35,7 @@ from armsync.config_link import LinkSettings
 from armsync.config_mapping import WorkspaceMap
 from armsync.errors import InputError
 from armsync.hardware import ActuatorSettings, PlantSettings, SafetySettings, SensorSettings
+from armsync.models.base import coordinate_count
 from armsync.models.planar2 import Planar2
 from armsync.path import TrapezoidalPath
 
@@ -193,7 +194,7 @@ def from_dict(raw: dict[str, Any]) -> Scenario:
             if table in _ARM_TABLES:
                 cls, values = _arm_class(table, values)
             elif "n" in {f.name for f in dataclasses.fields(cls)}:
-                values = {**values, "n": parts["leader"].n}
+                values = {**values, "n": coordinate_count(parts["leader"])}  # sized m
             allowed = _fields(cls)
             for key in values:
                 if key not in allowed and key != "n":

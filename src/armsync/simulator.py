@@ -41,7 +41,7 @@ def simulate(sc: Scenario, progress: Progress | None = None) -> Result:
     interrupt only at its end).
     """
     n_samples = sc.simulation.n_samples
-    signals = empty_signals(n_samples, sc.leader.n)
+    signals = empty_signals(n_samples, sc)
     start = time.perf_counter()
     tick = Ticker(progress, sc.simulation.t_end)
     try:

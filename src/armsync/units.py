@@ -31,7 +31,7 @@ from collections.abc import Iterable
 from typing import Literal, NamedTuple
 
 from armsync.config import Scenario
-from armsync.models.base import ArmModel, coordinate_groups
+from armsync.models.base import ArmModel, coordinate_count, coordinate_groups
 
 Side = Literal["leader", "follower"]
 Kind = Literal["coord", "coord_rate", "coord_integral", "joint", "joint_rate", "effort"]
@@ -106,8 +106,9 @@ def signal_unit(signal: str, component: int, scenario: Scenario) -> str | None:
         return None
     side, kind = _QUANTITIES[signal]
     arm: ArmModel = scenario.leader if side == "leader" else scenario.follower
-    if not 1 <= component <= arm.n:
-        raise ValueError(f"{signal}: component {component} outside 1..{arm.n}")
+    size = coordinate_count(arm) if kind.startswith("coord") else arm.n
+    if not 1 <= component <= size:
+        raise ValueError(f"{signal}: component {component} outside 1..{size}")
     if kind.startswith("coord"):
         base = next(unit for _, part, unit in coordinate_groups(arm)
                     if part.start <= component - 1 < part.stop)

@@ -104,6 +104,18 @@ def follower_law(x: Array, dx: Array, M_x: Array, C_x: Array, F_x: Array, g_x: A
 
 
 @register_jitable
+def posture_torque(q: Array, dq: Array, g: Array, posture: Array, K: float, D: float
+                   ) -> Array:
+    """``tau_0 = g(q) - K (q - posture) - D dq``: a redundant follower's posture law.
+
+    Pure, compiled; applied through :func:`armsync.opspace.nullspace_torque` (issue 15).
+
+    ``g`` completes the gravity compensation: (28) holds ``J^T Jbar^T g`` of it.
+    """
+    return sub(sub(g, scale(K, sub(q, posture))), scale(D, dq))
+
+
+@register_jitable
 def clamp_to_reach(x: Array, dx: Array, r_lo: float, r_hi: float) -> tuple[Array, Array]:
     """A planar target clamped to the annulus ``r_lo <= |x| <= r_hi`` (pure, compiled).
 

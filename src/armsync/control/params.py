@@ -16,20 +16,25 @@ from armsync.config import Scenario
 from armsync.config_control import FEEDFORWARD
 from armsync.control.follower import LAW_CODES, reach_annulus
 from armsync.control.mapping import map_fields
+from armsync.models.base import coordinate_count
 
 
-def follower_dtype(n: int, p: int) -> np.dtype:
+def follower_dtype(n: int, p: int, n_f: int | None = None) -> np.dtype:
     """Fields of the follower side: virtual gains, follower gains, options, adaptation, map.
 
-    ``p`` is the number of the follower's dynamic parameters (the adaptive law's).
+    ``n`` is the number of operational coordinates ``m``, ``n_f`` the follower's joints
+    (default ``n``: the null-space posture of a redundant follower), ``p`` the number of
+    the follower's dynamic parameters (the adaptive law's).
     """
     mat = ("f8", (n, n))
+    n_f = n if n_f is None else n_f
     return np.dtype([("L1", *mat), ("L2", *mat), ("K_p", *mat), ("K_d", *mat),
                      ("Lambda", *mat), ("use_F", "b1"), ("law", "i8"), ("ref_law", "i8"),
                      ("dls_threshold", "f8"), ("r_lo", "f8"), ("r_hi", "f8"),
                      ("theta0", "f8", (p,)), ("theta_lo", "f8", (p,)),
                      ("theta_hi", "f8", (p,)), ("Gamma", "f8", (p, p)), ("sigma", "f8"),
-                     ("dead_zone", "f8"), *map_fields(n)])
+                     ("dead_zone", "f8"), *map_fields(n), ("pinv_damping", "f8"),
+                     ("posture", "f8", (n_f,)), ("ns_K", "f8"), ("ns_D", "f8")])
 
 
 def leader_dtype(n: int) -> np.dtype:
@@ -40,13 +45,15 @@ def leader_dtype(n: int) -> np.dtype:
                      ("t_c", "f8"), ("t_f", "f8")])
 
 
-def state_dtype(n: int, p: int) -> np.dtype:
+def state_dtype(n: int, p: int, m: int | None = None) -> np.dtype:
     """The controller's discrete-time state: ``q_v``, ``z``, ``theta``, rates, time.
 
-    ``theta`` is the adaptive law's estimate; ``t_last`` the time of the last sample.
+    ``n`` is the leader's joints, ``m`` the coordinates (default ``n``); ``theta`` is the
+    adaptive law's estimate; ``t_last`` the time of the last sample.
     """
-    return np.dtype([("q_v", "f8", (n,)), ("z", "f8", (n,)), ("dq_v", "f8", (n,)),
-                     ("dz", "f8", (n,)), ("theta", "f8", (p,)), ("dtheta", "f8", (p,)),
+    m = n if m is None else m
+    return np.dtype([("q_v", "f8", (n,)), ("z", "f8", (m,)), ("dq_v", "f8", (n,)),
+                     ("dz", "f8", (m,)), ("theta", "f8", (p,)), ("dtheta", "f8", (p,)),
                      ("t_last", "f8"), ("started", "b1")])
 
 
@@ -83,9 +90,9 @@ def follower_params(sc: Scenario) -> np.ndarray:
     The adaptive law's ``theta_0`` is the controller's model
     (:attr:`Scenario.controller_follower`).
     """
-    fc, n = sc.follower_control, sc.leader.n
+    fc, n, n_f = sc.follower_control, coordinate_count(sc.leader), sc.follower.n
     theta0, group, coulomb = dynamic_parameters(sc.controller_follower)
-    P = np.zeros(1, follower_dtype(n, theta0.size))
+    P = np.zeros(1, follower_dtype(n, theta0.size, n_f))
     P["L1"], P["L2"] = sc.virtual.L1, sc.virtual.L2
     P["K_p"], P["K_d"], P["Lambda"] = fc.K_p, fc.K_d, fc.Lambda
     P["use_F"] = fc.friction_model == "model"
@@ -100,12 +107,17 @@ def follower_params(sc: Scenario) -> np.ndarray:
     P["r_lo"], P["r_hi"] = reach_annulus(sc.follower, sc.safety.workspace_margin)
     wm = sc.workspace_map  # [mapping]: the follower's reference is the mapped x_v
     P["map_on"], P["map_A"], P["map_o"] = not wm.identity, wm.A, wm.o
+    P["pinv_damping"] = sc.virtual.pinv_damping  # a leader with n_m > m (config_redundancy)
+    if n_f > n:  # a redundant follower: the posture its null space holds
+        ns = fc.nullspace
+        P["posture"] = ns.posture_of(sc.follower.inverse_kinematics(np.asarray(sc.initial.x)))
+        P["ns_K"], P["ns_D"] = ns.K, ns.D
     return P
 
 
 def leader_params(sc: Scenario) -> np.ndarray:
     """The leader-side record of ``sc``: tracker gains and path."""
-    p, n = sc.path, sc.leader.n
+    p, n = sc.path, coordinate_count(sc.leader)
     P = np.zeros(1, leader_dtype(n))
     P["K_p"], P["K_d"] = sc.leader_control.K_p, sc.leader_control.K_d
     P["x_start"] = p.x_start
@@ -120,7 +132,7 @@ def initial_virtual_state(P: np.ndarray, q_v: np.ndarray, z: np.ndarray) -> np.n
 
     ``P`` is the follower record; the state is not started (no Euler step yet).
     """
-    S = np.zeros(1, state_dtype(len(q_v), P["theta0"].shape[-1]))
+    S = np.zeros(1, state_dtype(len(q_v), P["theta0"].shape[-1], len(z)))
     S["q_v"], S["z"] = q_v, z
     S["theta"] = P["theta0"]
     S["t_last"] = math.nan

@@ -25,14 +25,15 @@ from armsync.control.follower import (
     ADAPTIVE,
     clamp_to_reach,
     follower_law,
+    posture_torque,
     reference_acceleration,
 )
 from armsync.control.mapping import map_reference
 from armsync.control.safety import all_finite, safe_state, safe_stop_torque, watchdog
 from armsync.control.virtual import virtual_euler, virtual_law
-from armsync.linalg import fresh, mv, put, scale
+from armsync.linalg import add, fresh, mv, put, scale
 from armsync.models.base import Array, arm_regressor
-from armsync.opspace import joint_torque, opspace_from_joint
+from armsync.opspace import is_square, joint_torque, nullspace_torque, opspace_from_joint
 
 #: Codes of ``command``: the laws ran, the safe stop ran, the laws' torque is not finite.
 LAW_RAN, SAFE_STOP, NON_FINITE = 0, 1, 2
@@ -55,7 +56,8 @@ def sync_law(P: Any, q_v: Array, z: Array, x_m: Array, x_v: Array, J_v: Array, x
     the reference of (22)-(24) that the adaptive law maps to joint space.
     """
     L1, L2 = P["L1"], P["L2"]
-    dq_v, dz, dx_v, e_v = virtual_law(x_v, J_v, x_m, z, L1, L2, P["dls_threshold"])
+    dq_v, dz, dx_v, e_v = virtual_law(x_v, J_v, x_m, z, L1, L2, P["dls_threshold"],
+                                      P["pinv_damping"])
     y_v, dy_v0, a_ref = map_reference(P, x_v, dx_v, reference_acceleration(
         e_v, z, dx_v, dx_m, L1, L2, P["ref_law"]))  # into the follower's space ([mapping])
     x_t, dx_t = clamp_to_reach(y_v, dy_v0, P["r_lo"], P["r_hi"])  # safety option, off = as is
@@ -148,6 +150,9 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
             dq_r, ddq_r = joint_reference(J_inv, dJ, dy_v, ddy_v)
             Y, known = regressor(c, q, dq, dq_r, ddq_r)
             tau, dtheta = adaptive_law(P, Y, known, theta, J, J_inv, s, e)
+        if not is_square(J):  # a redundant follower: its posture, in the null space only
+            tau = add(tau, nullspace_torque(J, J_inv, posture_torque(
+                q, dq, g, P["posture"], P["ns_K"], P["ns_D"])))
         return tau, dq_v, dz, x_m, x_v, dx_v, e_v, x, dx, e, s, dtheta
 
     @register_jitable

@@ -11,6 +11,10 @@ kinematics; its state ``(q_v, z)`` is passed in and returned, never kept here.
 
     \dot x_v = J_m(q_v)\dot q_v = -L_1 e_v - L_2 z \quad (19).
 
+A leader with more joints than coordinates (``J_m`` is ``m x n_m``, issue 15) solves (10)
+with the damped pseudo-inverse ``J_m^T (J_m J_m^T + lambda^2 I)^-1`` (``virtual.pinv_damping``),
+the least-norm joint rate that gives (19) up to the damping.
+
 References
 ----------
 .. [1] E. Kyrkjebø and K. Y. Pettersen, "Operational space synchronization of two
@@ -26,7 +30,7 @@ from numba.extending import register_jitable
 from armsync.config import VirtualGains
 from armsync.linalg import add, fresh, mv, neg, scale, solve, sub
 from armsync.models.base import ArmModel, Array
-from armsync.opspace import dls_inverse
+from armsync.opspace import damped_pinv, dls_inverse, is_square
 
 
 class VirtualOutput(NamedTuple):
@@ -41,15 +45,19 @@ class VirtualOutput(NamedTuple):
 
 @register_jitable
 def virtual_law(x_v: Array, J_v: Array, x_m: Array, z: Array, L1: Array, L2: Array,
-                dls_threshold: float) -> tuple[Array, Array, Array, Array]:
+                dls_threshold: float, pinv_damping: float = 0.01
+                ) -> tuple[Array, Array, Array, Array]:
     """Eq. (8), (10), (11), (19): ``(dq_v, dz, dx_v, e_v)`` (pure, compiled).
 
     ``x_v = d_m(q_v)`` and ``J_v = J_m(q_v)`` come from the leader's kinematics;
-    ``dls_threshold > 0`` inverts ``J_v`` by damped least squares near singularities.
+    ``dls_threshold > 0`` inverts ``J_v`` by damped least squares near singularities;
+    a wide ``J_v`` (``n_m > m``) by the damped pseudo-inverse with ``pinv_damping``.
     """
     e_v = sub(x_v, x_m)  # (8)
     dx_v = sub(neg(mv(L1, e_v)), mv(L2, z))  # (19)
-    if dls_threshold > 0.0:
+    if not is_square(J_v):
+        dq_v = mv(damped_pinv(J_v, pinv_damping), dx_v)  # (10), least-norm, damped
+    elif dls_threshold > 0.0:
         dq_v = mv(dls_inverse(J_v, dls_threshold), dx_v)  # (10), damped near singularities
     else:
         dq_v = solve(J_v, dx_v)  # (10), i.e. J_m(q_v) dq_v = dx_v of (6)
@@ -71,5 +79,5 @@ def virtual_manipulator(
     """:func:`virtual_law` for any :class:`ArmModel` (only its kinematics are used)."""
     x_v = kinematics.fk(q_v)
     dq_v, dz, dx_v, e_v = virtual_law(x_v, kinematics.jacobian(q_v), x_m, z, gains.L1,
-                                      gains.L2, dls_threshold)
+                                      gains.L2, dls_threshold, gains.pinv_damping)
     return VirtualOutput(dq_v, dz, x_v, dx_v, e_v)

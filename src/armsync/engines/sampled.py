@@ -26,12 +26,13 @@ from armsync.engines.state import (
     recording_events,
     rows_to_signals,
     sample_times,
-    split_state,
+    split_sizes,
+    state_sizes,
 )
 from armsync.errors import Interrupted
 from armsync.models.base import Array
 from armsync.progress import Ticker
-from armsync.result import SIGNALS, Failure
+from armsync.result import SIGNALS, Failure, row_width
 
 
 def run(sc: Scenario, signals: dict[str, Array], tick: Ticker
@@ -40,12 +41,12 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker
 
     (The loop reports its progress only at its end.)
     """
-    st, n = sc.simulation, sc.leader.n
+    st = sc.simulation
     grid = sample_times(sc)
-    q_m, dq_m, q_v, z, q, dq = split_state(initial_state(sc), n)
+    q_m, dq_m, q_v, z, q, dq = split_sizes(initial_state(sc), *state_sizes(sc))
     a = loop_args(sc)
     S = initial_virtual_state(a.PF, q_v, z)
-    rows = np.full((grid.size, len(SIGNALS), n), np.nan)
+    rows = np.full((grid.size, len(SIGNALS), row_width(sc)), np.nan)
     theta = np.full((grid.size, a.PF["theta0"].shape[-1]), np.nan)
     rec, _ = leader_samples(sc, grid)
     try:

@@ -13,7 +13,7 @@ from numba.extending import register_jitable
 
 from armsync.config import Scenario
 from armsync.linalg import put
-from armsync.models.base import ArmModel, Array
+from armsync.models.base import ArmModel, Array, coordinate_count
 from armsync.result import SIGNALS, ArmName, Failure, Status
 
 #: Blocks of the continuous state ``y``, each of length ``n``, in order.
@@ -64,11 +64,17 @@ def check_block(q: Array, dq: Array, measure: float, thr: float, bound: float) -
 
     0 ok, 1 non-finite, 2 beyond ``bound``, 3 singular (``measure < thr``).
     """
-    for i in range(len(q)):
-        if not (np.isfinite(q[i]) and np.isfinite(dq[i])):
+    for i in range(len(q)):  # (q_v, z) may differ in size: n_m and m
+        if not np.isfinite(q[i]):
+            return 1
+    for i in range(len(dq)):
+        if not np.isfinite(dq[i]):
             return 1
     for i in range(len(q)):
-        if abs(q[i]) > bound or abs(dq[i]) > bound:
+        if abs(q[i]) > bound:
+            return 2
+    for i in range(len(dq)):
+        if abs(dq[i]) > bound:
             return 2
     if measure < thr:
         return 3
@@ -85,9 +91,24 @@ def recorded(rows: Array) -> int:
 
 
 def rows_to_signals(rows: Array, signals: dict[str, Array], filled: int) -> None:
-    """Copy the first ``filled`` rows of a ``(N, len(SIGNALS), n)`` array into ``signals``."""
+    """Copy the first ``filled`` rows of a ``(N, len(SIGNALS), w)`` array into ``signals``.
+
+    Each signal takes its own width's leading components of the row
+    (:func:`armsync.result.signal_width`).
+    """
     for i, name in enumerate(SIGNALS):
-        signals[name][:filled] = rows[:filled, i, :]
+        signals[name][:filled] = rows[:filled, i, :signals[name].shape[1]]
+
+
+def state_sizes(sc: Scenario) -> tuple[int, int, int]:
+    """``(n_m, m, n)``: the leader's joints, the coordinates, the follower's joints."""
+    return sc.leader.n, coordinate_count(sc.leader), sc.follower.n
+
+
+def split_sizes(y: Array, n_m: int, m: int, n: int) -> tuple[Array, ...]:
+    """:func:`split_state` for blocks of sizes ``(n_m, n_m, n_m, m, n, n)`` (views)."""
+    cuts = np.cumsum([n_m, n_m, n_m, m, n])
+    return tuple(np.split(y, cuts))
 
 
 def initial_state(sc: Scenario) -> Array:
@@ -100,8 +121,8 @@ def initial_state(sc: Scenario) -> Array:
             else np.array(sc.recording.data.q[0]))
     q_v0 = sc.leader.inverse_kinematics(np.asarray(ini.x_v))
     q0 = sc.follower.inverse_kinematics(np.asarray(ini.x))
-    zeros = np.zeros(sc.leader.n)
-    return np.concatenate([q_m0, zeros, q_v0, np.asarray(ini.z, dtype=float), q0, zeros])
+    return np.concatenate([q_m0, np.zeros(sc.leader.n), q_v0, np.asarray(ini.z, dtype=float),
+                           q0, np.zeros(sc.follower.n)])
 
 
 def leader_samples(sc: Scenario, grid: Array) -> tuple[Array, Array]:

@@ -28,14 +28,16 @@ Array = NDArray[np.floating[Any]]
 
 @runtime_checkable
 class ArmModel(Protocol):
-    """Kinematics and joint-space dynamics of a fully actuated arm with ``n = m``.
+    """Kinematics and joint-space dynamics of a fully actuated arm.
 
-    All quantities are in SI units; angles in radians.
+    All quantities are in SI units; angles in radians. A model may have an ``m``
+    attribute, its number of operational coordinates (``m <= n``; ``n`` without it:
+    :func:`coordinate_count`).
     """
 
     @property
     def n(self) -> int:
-        """Number of joints, equal to the number of operational coordinates."""
+        """Number of joints."""
         ...
 
     def fk(self, q: Array) -> Array:
@@ -43,7 +45,7 @@ class ArmModel(Protocol):
         ...
 
     def jacobian(self, q: Array) -> Array:
-        """Analytical Jacobian ``J(q)`` with ``dx = J(q) dq``, Eq. (2)."""
+        """Analytical Jacobian ``J(q)`` (``m x n``) with ``dx = J(q) dq``, Eq. (2)."""
         ...
 
     def jacobian_dot(self, q: Array, dq: Array) -> Array:
@@ -89,18 +91,30 @@ class ArmModel(Protocol):
         ...
 
 
+def coordinate_count(model: ArmModel) -> int:
+    """``m``, the number of operational coordinates (``n`` for a model without ``m``)."""
+    return int(getattr(model, "m", model.n))
+
+
 def coordinate_groups(model: ArmModel) -> list[tuple[str, slice, str]]:
     """Groups of operational coordinates: ``(name, slice, unit)``, position first.
 
-    Two-link and ``planar-xy`` arms have only a position; ``planar-xyphi`` and
-    ``pose-zyx`` arms add an orientation group (angles in rad).
+    Two-link and ``planar-xy`` arms have only a position; ``planar-xyphi`` arms and URDF
+    arms whose coordinates include angles (``pose-zyx``, ``position-yaw``, a list with
+    ``yaw``, ``pitch`` or ``roll``: :mod:`armsync.models.coordinates`) add an orientation
+    group (angles in rad).
     """
     coords = getattr(model, "coordinates", None)
-    if coords == "pose-zyx":
-        return [("position", slice(0, 3), "m"), ("orientation", slice(3, 6), "rad")]
+    m = coordinate_count(model)
     if coords == "planar-xyphi":
         return [("position", slice(0, 2), "m"), ("orientation", slice(2, 3), "rad")]
-    return [("position", slice(0, model.n), "m")]
+    if coords is None or coords == "planar-xy":
+        return [("position", slice(0, m), "m")]
+    from armsync.models.coordinates import components
+
+    k = sum(c in ("x", "y", "z") for c in components(coords))
+    groups = [("position", slice(0, k), "m")] if k else []
+    return groups + ([("orientation", slice(k, m), "rad")] if k < m else [])
 
 
 def arm_kinematics(arm: ArmModel, q: Array) -> tuple[Array, Array]:

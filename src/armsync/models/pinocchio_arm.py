@@ -1,25 +1,28 @@
-r"""Arms from URDF through Pinocchio, with a minimal operational space of dimension n.
+r"""Arms from URDF through Pinocchio, in operational coordinates of dimension m <= n.
 
 Joint-space terms come from Pinocchio: ``crba`` (inertia), ``computeCoriolisMatrix``
 (Christoffel-consistent ``C``), ``computeGeneralizedGravity``, the frame Jacobian and
 its time variation in the ``LOCAL_WORLD_ALIGNED`` frame. Viscous joint friction and
 rotor inertia (diagonal armature, as Pinocchio models it) come from the scenario.
 
-Operational coordinates (``m = n``):
+Operational coordinates (:mod:`armsync.models.coordinates`: a name or a list of pose
+components; ``m <= n``, and ``m < n`` makes the arm redundant):
 
-``"pose-zyx"`` (n = 6)
+``"pose-zyx"`` (m = 6)
     Position of the frame origin in the base frame, then the ZYX Euler angles
     ``(alpha, beta, gamma)`` of ``R_ref^T R`` (``R = R_ref Rz(alpha) Ry(beta) Rx(gamma)``),
     where ``R_ref`` is a fixed reference orientation given by the scenario, so that the
     angles stay near zero along the task. Angular velocity ``omega`` (base frame) maps
     to Euler rates by ``dphi = T(phi)^-1 R_ref^T omega`` with
     ``T = [[0, -sa, ca cb], [0, ca, sa cb], [1, 0, -sb]]``, singular at ``cos(beta) = 0``.
-``"planar-xy"`` (n = 2) and ``"planar-xyphi"`` (n = 3)
+``"position"``, ``"position-yaw"``, a list such as ``["x", "y", "z", "pitch"]``
+    The rows of the pose's ``x``, ``J``, ``dJ``.
+``"planar-xy"`` (m = 2) and ``"planar-xyphi"`` (m = 3)
     For arms whose joints all turn about the base z axis: the frame's ``(x, y)`` and, for
-    n = 3, its rotation angle about z.
+    m = 3, its rotation angle about z.
 
-Arms with more joints than coordinates are reduced with ``lock_joints`` (locked at the
-given positions); any other mismatch is rejected with a message saying so.
+Joints can also be removed with ``lock_joints`` (locked at the given positions); an arm
+with fewer joints than coordinates is rejected, naming the coordinates to drop.
 
 References
 ----------
@@ -32,7 +35,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -40,6 +42,7 @@ import pinocchio as pin
 
 from armsync.models import pinocchio_dynamics as dyn
 from armsync.models.base import Array
+from armsync.models.coordinates import check_joint_count, coordinate_dim, normalized, pose_rows
 from armsync.models.friction import friction_vector
 from armsync.models.pose import (
     matrix_from_zyx,
@@ -49,11 +52,12 @@ from armsync.models.pose import (
     pose_terms,
     zyx_from_matrix,
 )
+from armsync.models.robots import ROBOTS, resolve_urdf, robots_dir
 
-__all__ = ["PinocchioArm", "matrix_from_zyx", "zyx_from_matrix"]
+__all__ = ["ROBOTS", "PinocchioArm", "matrix_from_zyx", "resolve_urdf", "robots_dir",
+           "zyx_from_matrix"]
 
-Coordinates = Literal["pose-zyx", "planar-xy", "planar-xyphi"]
-COORDINATE_DIMS: dict[str, int] = {"pose-zyx": 6, "planar-xy": 2, "planar-xyphi": 3}
+Coordinates = Literal["pose-zyx", "position", "position-yaw", "planar-xy", "planar-xyphi"]
 
 #: Newton iterations and tolerance of the numerical inverse kinematics.
 IK_ITERATIONS = 200
@@ -62,35 +66,6 @@ IK_TOL = 1e-12
 IK_MAX_STEP = 0.3
 #: Distance under which two points of :meth:`PinocchioArm.link_points` are one [m].
 LINK_POINT_TOL = 1e-9
-
-
-def robots_dir() -> Path:
-    """Folder of the URDFs shipped by the ``example-robot-data`` package."""
-    import cmeel  # ships with example-robot-data's dependencies
-
-    return Path(cmeel.__path__[0]).parent / "cmeel.prefix" / "share" / "example-robot-data" \
-        / "robots"
-
-
-#: Short names of the example-robot-data arms usable here, to their URDF files.
-ROBOTS = {
-    "ur3": "ur_description/urdf/ur3_robot.urdf",  # ur3.urdf in the package is an empty stub
-    "ur5": "ur_description/urdf/ur5_robot.urdf",
-    "ur10": "ur_description/urdf/ur10_robot.urdf",
-    "z1": "z1_description/urdf/z1.urdf",
-    "xarm7": "xarm_description/urdf/xarm7.urdf",
-}
-
-
-def resolve_urdf(urdf: str) -> Path:
-    """A short robot name of :data:`ROBOTS` or a path, as an existing URDF file."""
-    if urdf in ROBOTS:
-        path = robots_dir() / ROBOTS[urdf]
-    else:
-        path = Path(urdf).expanduser()
-    if not path.is_file():
-        raise ValueError(f"urdf: {urdf!r} is neither one of {', '.join(ROBOTS)} nor a file")
-    return path
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,8 +78,8 @@ class PinocchioArm:
         A short name of :data:`ROBOTS` (example-robot-data) or a URDF path.
     frame : str
         End-effector frame (``"tool0"`` for the UR arms).
-    coordinates : {"pose-zyx", "planar-xy", "planar-xyphi"}
-        Operational coordinates (module docstring); their number must equal the joints'.
+    coordinates : str or list of str
+        Operational coordinates (module docstring): at most as many as joints.
     joint_friction : float or list of float
         Viscous friction per joint [N m s/rad].
     armature : float or list of float
@@ -130,7 +105,7 @@ class PinocchioArm:
 
     urdf: str
     frame: str
-    coordinates: Coordinates = "pose-zyx"
+    coordinates: Coordinates | tuple[str, ...] = "pose-zyx"
     joint_friction: Any = 0.0
     armature: Any = 0.0
     base_gravity: tuple[float, ...] = (0.0, 0.0, -9.81)
@@ -153,18 +128,14 @@ class PinocchioArm:
     _R_ref: Array = field(init=False, repr=False)
     _seed: Array = field(init=False, repr=False)
     _F_cs: tuple[Array, Array] = field(init=False, repr=False)
+    _rows: tuple[int, ...] | None = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        if self.coordinates not in COORDINATE_DIMS:
-            raise ValueError(f"coordinates: expected one of {', '.join(COORDINATE_DIMS)}, "
-                             f"got {self.coordinates!r}")
+        object.__setattr__(self, "coordinates", normalized(self.coordinates))
+        rows = pose_rows(self.coordinates)
         model = dyn.load_chain(resolve_urdf(self.urdf), self.lock_joints, self.urdf)
-        m = COORDINATE_DIMS[self.coordinates]
-        if model.nv != m:
-            names = [model.names[i] for i in range(1, model.njoints)]
-            raise ValueError(f"urdf: {self.urdf} has {model.nv} joints {names} but "
-                             f"coordinates {self.coordinates!r} need n = m = {m}; reduce it "
-                             "with lock_joints")
+        check_joint_count(model.nv, self.coordinates,
+                          [model.names[i] for i in range(1, model.njoints)], self.urdf)
         if not model.existFrame(self.frame):
             raise ValueError(f"frame: no frame {self.frame!r} in {self.urdf}")
         g = np.asarray(self.base_gravity, dtype=float)
@@ -190,15 +161,20 @@ class PinocchioArm:
             "_model": model, "_data": model.createData(), "_fid": fid,
             "_F": np.diag(dyn.per_joint(self.joint_friction, n, "joint_friction")),
             "_armature": dyn.per_joint(self.armature, n, "armature"),
-            "_R_ref": matrix_from_zyx(ref), "_seed": seed, "_F_cs": F_cs,
+            "_R_ref": matrix_from_zyx(ref), "_seed": seed, "_F_cs": F_cs, "_rows": rows,
         }
         for name, value in derived.items():
             object.__setattr__(self, name, value)
 
     @property
     def n(self) -> int:
-        """Number of joints (= operational coordinates)."""
+        """Number of joints."""
         return int(self._model.nv)
+
+    @property
+    def m(self) -> int:
+        """Number of operational coordinates (``<= n``)."""
+        return coordinate_dim(self.coordinates)
 
     @property
     def model(self) -> Any:
@@ -214,9 +190,15 @@ class PinocchioArm:
         p, R = M.translation, M.rotation
         if self.coordinates == "pose-zyx":
             return pose_of(M.homogeneous, self._R_ref)
+        if self._rows is not None:  # rows of the pose
+            return pose_of(M.homogeneous, self._R_ref)[list(self._rows)]
         if self.coordinates == "planar-xy":
             return p[:2].copy()
         return np.array([p[0], p[1], math.atan2(R[1, 0], R[0, 0])])
+
+    def _angles(self, q: Array) -> Array:
+        """The ZYX angles of the whole pose at ``q``."""
+        return pose_of(self._placement(q).homogeneous, self._R_ref)[3:]
 
     def fk(self, q: Array) -> Array:
         """Operational coordinates of the frame, Eq. (5)."""
@@ -255,7 +237,10 @@ class PinocchioArm:
             return J6[:2].copy()
         if self.coordinates == "planar-xyphi":
             return J6[[0, 1, 5]].copy()
-        return pose_jacobian(J6, self.fk(q)[3:], self._R_ref)
+        rows = list(self._rows or ())
+        if max(rows) < 3:  # positions only: no angles
+            return J6[rows].copy()
+        return pose_jacobian(J6, self._angles(q), self._R_ref)[rows]
 
     def jacobian_dot(self, q: Array, dq: Array) -> Array:
         """Time derivative of :meth:`jacobian` along ``dq``."""
@@ -267,8 +252,12 @@ class PinocchioArm:
             return dJ6[:2].copy()
         if self.coordinates == "planar-xyphi":
             return dJ6[[0, 1, 5]].copy()
-        phi = self.fk(q)[3:]
-        return pose_jacobian_dot(self.jacobian(q), dJ6, phi, dq, self._R_ref)
+        rows = list(self._rows or ())
+        if max(rows) < 3:
+            return dJ6[rows].copy()
+        phi = self._angles(q)
+        J = pose_jacobian(self._geometric(q), phi, self._R_ref)
+        return pose_jacobian_dot(J, dJ6, phi, dq, self._R_ref)[rows]
 
     # -- dynamics ---------------------------------------------------------------
     def mass_matrix(self, q: Array) -> Array:
@@ -308,11 +297,18 @@ class PinocchioArm:
         return Y, self._armature * np.asarray(a, float) + self._F @ np.asarray(v, float)
 
     def singularity_measure(self, q: Array) -> float:
-        """Smallest singular value of the geometric Jacobian, and ``|cos beta|`` for poses."""
+        """Smallest singular value of the Jacobian, and ``|cos beta|`` if angles are used.
+
+        The geometric Jacobian for whole poses and planar arms; the rows of the
+        analytical one for a subset of the pose (``min(m, n)`` singular values).
+        """
         J6 = self._geometric(q)
         if self.coordinates == "pose-zyx":
             s = float(np.linalg.svd(J6, compute_uv=False)[-1])
             return min(s, abs(math.cos(self.fk(q)[4])))
+        if self._rows is not None:
+            s = float(np.linalg.svd(self.jacobian(q), compute_uv=False)[-1])
+            return s if max(self._rows) < 3 else min(s, abs(math.cos(self._angles(q)[1])))
         rows = [0, 1] if self.coordinates == "planar-xy" else [0, 1, 5]
         return float(np.linalg.svd(J6[rows], compute_uv=False)[-1])
 
@@ -370,6 +366,9 @@ class PinocchioArm:
     def inverse_kinematics(self, x: Array, q0: Array | None = None) -> Array:  # noqa: D417
         """Newton's method on the analytical Jacobian from ``q0`` (default ``q_seed``).
 
+        A redundant arm (``m < n``) takes the least-norm Newton step: the solution near
+        the seed.
+
         Raises
         ------
         ValueError
@@ -381,8 +380,10 @@ class PinocchioArm:
             err = x - self.fk(q)
             if np.max(np.abs(err)) < IK_TOL:
                 return q
+            J = self.jacobian(q)
             try:
-                step = np.linalg.solve(self.jacobian(q), err)
+                step = (np.linalg.solve(J, err) if J.shape[0] == J.shape[1]
+                        else np.linalg.lstsq(J, err, rcond=None)[0])
             except np.linalg.LinAlgError:
                 break
             norm = np.max(np.abs(step))

@@ -1,0 +1,114 @@
+"""Arms with different joint counts (``n != m``, issue 15): what a scenario may combine.
+
+The leader (``n_m`` joints), the follower (``n`` joints) and the operational coordinates
+(``m``, the same choice for both arms) need ``n_m >= m`` and ``n >= m``
+(:func:`armsync.models.coordinates.check_joint_count` refuses fewer joints).
+
+- A *recorded* leader with ``n_m > m`` runs its virtual manipulator, Eq. (10), with the
+  damped pseudo-inverse of ``J_m(q_v)`` (``virtual.pinv_damping``); a *simulated* leader
+  needs ``n_m = m`` (its tracker has no null-space law).
+- A follower with ``n > m`` is redundant: its torque adds a null-space posture term
+  through the dynamically consistent projector (:mod:`armsync.opspace`), with the gains
+  of ``[follower_control.nullspace]`` (:class:`NullspaceSettings`).
+- The continuous engine and the compiled loops cover ``n_m = n = m`` only (the paper's
+  case); ``n != m`` runs in ``mode = "sampled"`` on the numpy path.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from armsync.models.base import Array, coordinate_count
+
+
+def _nonneg(value: Any, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) \
+            or value < 0:
+        raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class NullspaceSettings:
+    """``[follower_control.nullspace]``: the posture law of a redundant follower.
+
+    ``tau_0 = g(q) - K (q - posture) - D dq`` acts through ``I - J^T Jbar^T``
+    (:func:`armsync.opspace.nullspace_torque`), so it moves the follower only in the
+    null space of its task Jacobian.
+
+    Parameters
+    ----------
+    K : float
+        Posture stiffness [N m/rad].
+    D : float
+        Null-space damping [N m s/rad].
+    posture : list of float or None
+        The joint positions held in the null space [rad]; default: the follower's
+        initial joint positions (the inverse kinematics of ``initial.x``).
+    """
+
+    K: float = 10.0
+    D: float = 2.0
+    posture: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        _nonneg(self.K, "follower_control.nullspace.K")
+        _nonneg(self.D, "follower_control.nullspace.D")
+        if self.posture is not None:
+            p = np.asarray(self.posture, dtype=float) if isinstance(self.posture, list | tuple) \
+                else None
+            if p is None or p.ndim != 1 or not np.all(np.isfinite(p)):
+                raise ValueError("follower_control.nullspace.posture: expected a list of "
+                                 "finite joint positions [rad]")
+            object.__setattr__(self, "posture", tuple(float(v) for v in p))
+
+    def posture_of(self, q0: Array) -> Array:
+        """The posture held: :attr:`posture`, or ``q0`` (the follower's initial joints)."""
+        return np.asarray(q0 if self.posture is None else self.posture, dtype=float)
+
+
+def square(sc: Any) -> bool:
+    """Whether both arms of ``sc`` have as many joints as coordinates (the paper's case)."""
+    return sc.leader.n == coordinate_count(sc.leader) == sc.follower.n
+
+
+def check_dimensions(sc: Any) -> None:
+    """What ``n != m`` arms need of the rest of the scenario ``sc`` (being built).
+
+    Raises
+    ------
+    ValueError
+        Naming the field: coordinates that differ between the arms, a simulated
+        redundant leader, the continuous mode, actuator vectors that fit neither arm,
+        a posture of the wrong size.
+    """
+    m, m_f = coordinate_count(sc.leader), coordinate_count(sc.follower)
+    if m_f != m:
+        raise ValueError(f"follower.coordinates: {m_f} operational coordinates, the leader "
+                         f"has {m}; choose the same coordinates for both arms")
+    if square(sc):
+        return
+    if sc.recording is None and sc.leader.n != m:
+        raise ValueError(f"leader.coordinates: a simulated leader needs as many joints as "
+                         f"coordinates ({sc.leader.n} joints, {m} coordinates); choose "
+                         f"{sc.leader.n} coordinates, or replay it as a recorded leader")
+    if sc.simulation.mode != "sampled":
+        raise ValueError(f"simulation.mode: arms with {sc.leader.n} and {sc.follower.n} joints "
+                         f"in {m} coordinates run in mode = 'sampled' (the continuous "
+                         "engine covers n = m only)")
+    if sc.simulation.backend not in ("auto", "numpy"):
+        raise ValueError(f"simulation.backend: {sc.simulation.backend!r} covers n = m arms "
+                         "only; use 'auto' or 'numpy'")
+    if sc.leader.n != sc.follower.n:
+        for name in ("torque_limit", "torque_rate_limit"):
+            if np.atleast_1d(np.asarray(getattr(sc.actuators, name))).size != 1:
+                raise ValueError(f"actuators.{name}: the arms have {sc.leader.n} and "
+                                 f"{sc.follower.n} joints; give one number for all")
+    posture = sc.follower_control.nullspace.posture
+    if posture is not None and len(posture) != sc.follower.n:
+        raise ValueError(f"follower_control.nullspace.posture: expected {sc.follower.n} "
+                         f"joint positions, got {len(posture)}")
