@@ -58,6 +58,11 @@ def _summary(metrics: dict[str, Any], out: Path, mode: str, files: list[str]) ->
     lines.append("  max |torque| [N m]: " + "; ".join(
         f"{arm} [{', '.join('—' if v is None else f'{v:.4g}' for v in vals)}]"
         for arm, vals in tau.items()))
+    if "nullspace" in metrics:  # a redundant follower (armsync.analysis.redundancy)
+        ns = metrics["nullspace"]
+        lines.append(f"  null space: |q - posture| peak {ns['posture_deviation_rad']['peak']:.3g}"
+                     f" rad, at end {ns['posture_deviation_rad']['at_end']:.3g} rad; speed "
+                     f"at end {ns['speed_rad_s']['at_end']:.3g} rad/s")
     link = (metrics.get("hardware") or {}).get("link")
     if link:  # [link]: what the network did (armsync.engines.link.link_report)
         lines.append(f"  link: latency mean {1e3 * link['latency_mean_s']:.3g} ms, max "

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from armsync.analysis.redundancy import nullspace_metrics
 from armsync.control.mapping import map_record, map_series
 from armsync.models.base import Array, coordinate_groups, torque_rating
 from armsync.result import Result
@@ -135,6 +136,7 @@ def compute_metrics(result: Result) -> dict[str, Any]:
             "follower": _max_abs(result["tau"]),
         },
         **_ratings(result),
+        **nullspace_metrics(result),  # a redundant follower's self-motion (or nothing)
         "wall_time_s": float(result.wall_time_s),
         **({"hardware": result.hardware} if result.hardware else {}),
     }
