@@ -25,6 +25,7 @@ from armsync.cli_parser import (
     _parser,
 )
 from armsync.cli_scenario import _scenario, _with_overrides
+from armsync.cli_teleop import teleop
 from armsync.config import Scenario
 from armsync.errors import InputError, Interrupted, Stopped
 from armsync.result import Result
@@ -261,7 +262,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 #: Subcommands whose ``--out`` directory gets a ``command.json`` (what made it).
-_PRODUCERS = ("run", "theory", "sweep-gains", "sweep", "compare")
+_PRODUCERS = ("run", "teleop", "theory", "sweep-gains", "sweep", "compare")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -382,7 +383,7 @@ def _scenarios(args: argparse.Namespace) -> int:
 
 _HANDLERS = {"run": _run, "theory": _theory, "sweep-gains": _sweep_gains, "sweep": _sweep,
              "compare": _compare, "report": _report, "animate": _animate, "view": _view,
-             "scenarios": _scenarios}
+             "scenarios": _scenarios, "teleop": lambda args: teleop(args, _run)}
 
 
 def _dispatch(args: argparse.Namespace) -> int:

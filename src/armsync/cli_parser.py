@@ -21,6 +21,8 @@ EXAMPLES = """examples:
   armsync run ur5-to-ur10 --mode sampled --t-end 5 --out out/ur   # a quick look
   armsync run my_scenario.toml --out out/mine
   armsync run paper-torque-drive --follower virtual-ff --out out/ff
+  armsync teleop leader.csv --leader ur5 --follower ur10 --out out/tele  # a recording
+  armsync teleop z1-dataset/ --episode 3 --leader z1 --follower ur5 --out out/t3  # LeRobot
   armsync theory paper --out out/theory             # gain design, Lyapunov checks
   armsync sweep-gains paper --out out/sweep         # L1 = L2 = k I, k = 0.5 ... 20
   armsync sweep paper-initial-conditions --out out/ics   # a built-in sweep, all cores
@@ -120,6 +122,9 @@ def _parser() -> argparse.ArgumentParser:
                      "feed-forward M L1 dx_v (virtual-ff) or M L1 dx_m (oracle-ff, diagnosis)")
     run.add_argument("--timeseries", choices=("csv", "parquet", "both"), default="csv",
                      help="write timeseries.csv (default), timeseries.parquet, or both")
+    from armsync.cli_teleop import add_parser
+
+    add_parser(sub, _command, POSITIVE)
     th = _command(sub, "theory", "gain design from Theorems 1-2, Lyapunov functions along a run")
     th.add_argument("--delta-v", type=POSITIVE, default=0.01,
                     help="ball radius for (16)-(17) [m]")

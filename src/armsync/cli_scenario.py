@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from typing import Any
 
 from armsync.config import Scenario
 from armsync.errors import InputError
@@ -35,13 +36,18 @@ def _with_overrides(sc: Scenario, mode: str | None, rate: float | None,
 
 def _scenario(args: argparse.Namespace) -> Scenario:
     """The scenario of ``args``, with its ``--set TABLE.FIELD=VALUE`` overrides."""
+    from armsync.scenario import from_dict, resolve
+
+    return from_dict(with_sets(resolve(args.scenario), args.set))
+
+
+def with_sets(raw: dict[str, Any], items: list[str]) -> dict[str, Any]:
+    """The raw scenario ``raw`` with the ``--set TABLE.FIELD=VALUE`` overrides ``items``."""
     import tomllib
 
-    from armsync.scenario import from_dict, resolve
     from armsync.sweep_spec import _set
 
-    raw = resolve(args.scenario)
-    for item in args.set:
+    for item in items:
         key, eq, text = item.partition("=")
         if not eq or "." not in key.strip():
             raise InputError(f"--set {item}: expected TABLE.FIELD=VALUE, e.g. virtual.L1=2.0")
@@ -50,7 +56,7 @@ def _scenario(args: argparse.Namespace) -> Scenario:
         except tomllib.TOMLDecodeError:
             value = text  # a bare word: a string (drive=torque)
         _set(raw, key.strip(), value)
-    return from_dict(raw)
+    return raw
 
 
 def _overridden(sc: Scenario, mode: str | None, rate: float | None, law: str | None,
