@@ -1,4 +1,4 @@
-"""``armsync teleop``: a recording onto a follower, run as ``armsync run``."""
+"""``armsync teleop``: a recording onto a follower, run as ``armsync run``; side-by-side frames."""
 
 from __future__ import annotations
 
@@ -8,15 +8,20 @@ import io
 import json
 import tomllib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+from PIL import Image
 
+import armsync.animate_scene as anim
+from armsync.animate import animate, frame_times
+from armsync.animate_sides import SideScene, scene_for, side_by_side
 from armsync.cli import main
 from armsync.config_mapping import reach
 from armsync.outputs import read_timeseries
 from armsync.recording.lerobot import synthetic_motion, write_synthetic
-from armsync.scenario import load_scenario, resolve
+from armsync.scenario import from_dict, load_scenario, resolve
 from armsync.simulator import simulate
 from armsync.teleop import ARM_PRESETS, PAIRS, ROLES, arm_source, sources
 
@@ -26,6 +31,8 @@ REC_T_END = 0.4
 CSV_TOL = 1e-9
 #: The follower starts on the mapped leader: IK to 1e-12, then the fk round trip.
 START_TOL = 1e-8
+#: Frames read back from the side-by-side scene (on 1 kHz samples).
+FPS = 10.0
 
 
 def _write_recording(name: str, t_end: float, path: Path) -> np.ndarray:
@@ -108,11 +115,63 @@ def test_teleop_runs_as_armsync_run_and_the_follower_starts_on_the_mapped_leader
     target = sig["x_m"] @ sc.workspace_map.A.T + sc.workspace_map.o
     assert np.max(np.abs(sig["x"][0] - target[0])) < START_TOL
     assert np.max(np.abs(sig["x"][-1] - target[-1])) < 0.05  # 0.4 s: still converging
-    assert main(["report", str(out), "--quiet"]) == 0 and (out / "report.html").is_file()
     again = tmp_path / "again"
     assert main(["run", str(out / "scenario.toml"), "--out", str(again), "--quiet"]) == 0
     m1, m2 = (json.loads((d / "metrics.json").read_text()) for d in (out, again))
     assert m1["errors"] == m2["errors"] and m1["status"] == m2["status"] == "ok"
+
+
+def test_report_and_side_by_side_animation_work_on_the_teleop_directory(
+        ur_teleop: tuple[Path, np.ndarray, str]) -> None:
+    out, _, _ = ur_teleop
+    assert main(["report", str(out), "--quiet"]) == 0 and (out / "report.html").is_file()
+    paths = animate(out, fps=FPS, speed=1.0, max_frames=3, mp4=False)
+    with Image.open(paths["gif"]) as im:
+        assert im.size == (960, 480) and im.n_frames == 3
+
+
+def test_side_by_side_frames_draw_the_logged_tips_in_two_3d_axes(
+        ur_teleop: tuple[Path, np.ndarray, str]) -> None:
+    out, _, _ = ur_teleop
+    tracks = anim._load_tracks(out, lambda t0, t1: frame_times(t0, t1, fps=FPS, speed=1.0))
+    scene = scene_for(tracks, 1.0)
+    assert isinstance(scene, SideScene)
+    scene.freeze()
+    t, sig = read_timeseries(out / "timeseries.csv")
+    sc = tracks.scenario
+    target = sig["x_m"] @ sc.workspace_map.A.T + sc.workspace_map.o
+    axes: list[Any] = list(scene.fig.axes)
+    assert len(axes) == 2 and all(ax.name == "3d" for ax in axes)
+    for i in (0, len(tracks.t_frames) // 2, len(tracks.t_frames) - 1):
+        scene.update(i)
+        row = int(np.argmin(np.abs(t - tracks.t_frames[i])))
+        assert abs(t[row] - tracks.t_frames[i]) < 1e-9
+        lines: list[tuple[int, Any]] = [(k, ln) for k, ax in enumerate(axes)
+                                        for ln in ax.get_lines()]
+        drawn = {(k, ln.get_label()): np.array(ln.get_data_3d())[:, -1] for k, ln in lines}
+        assert np.allclose(drawn[(0, "leader")], sig["x_m"][row, :3], atol=CSV_TOL)
+        assert np.allclose(drawn[(1, "follower")], sig["x"][row, :3], atol=CSV_TOL)
+        assert np.allclose(drawn[(1, "mapped leader A x_m + o")], target[row, :3],
+                           atol=CSV_TOL)
+        assert (1, "leader") not in drawn and (0, "follower") not in drawn
+    # each side at its own scale: the UR10 side's box is the larger
+    spans = [np.ptp(np.array([ax.get_xlim3d(), ax.get_ylim3d(), ax.get_zlim3d()]), axis=1)
+             for ax in axes]
+    assert np.max(spans[1]) > np.max(spans[0])
+
+
+def test_side_by_side_only_for_mapped_or_unlike_arms() -> None:
+    for name in ("paper", "paper-recorded", "ur5-to-ur10", "z1-to-ur5"):
+        assert not side_by_side(load_scenario(name)), name
+    raw = resolve("paper")
+    raw["mapping"] = {"scale": 2.0}
+    raw["follower"] = {**raw["follower"], "a1": 2.0, "a2": 2.0}
+    raw["initial"] = {**raw["initial"], "x": [1.0, 1.0]}
+    raw["path"] = {**raw["path"], "x_start": [0.2, 0.2], "x_end": [0.1, -0.6]}
+    assert side_by_side(from_dict(raw))
+    raw = resolve("paper")
+    raw["follower"] = {**raw["follower"], "a1": 2.5, "a2": 2.5}  # 5 m against 2 m
+    assert side_by_side(from_dict(raw))
 
 
 def test_lerobot_dataset_episode_feature_and_joints_pass_through(tmp_path: Path) -> None:

@@ -49,9 +49,9 @@ from armsync.animate_scene import (
     _check_run_directory,
     _load_tracks,
     _palette,
-    _Scene,
     frame_times,
 )
+from armsync.animate_sides import scene_for
 from armsync.atomic import render_atomic
 from armsync.errors import InputError
 from armsync.models.base import Array
@@ -163,7 +163,7 @@ def animate(directory: Path, *, fps: float = 25.0, speed: float = 1.0,
     _check_run_directory(directory)
     tracks = _load_tracks(directory, lambda t0, t1: frame_times(
         t0, t1, fps=fps, speed=speed, max_frames=max_frames))
-    scene = _Scene(tracks, effective_speed(tracks.t_frames, fps, speed))
+    scene = scene_for(tracks, effective_speed(tracks.t_frames, fps, speed))
     scene.freeze()
     n_frames = len(tracks.t_frames)
     exe = ffmpeg_exe() if mp4 else None
@@ -202,7 +202,7 @@ def frame_png(directory: Path, time_s: float, out: Path, *, speed: float = 1.0) 
     directory = Path(directory)
     _check_run_directory(directory)
     tracks = _load_tracks(directory, lambda t0, t1: np.array([min(max(time_s, t0), t1)]))
-    scene = _Scene(tracks, speed)
+    scene = scene_for(tracks, speed)
     scene.update(0)
     render_atomic([Path(out)], lambda tmps: scene.fig.savefig(tmps[0], dpi=DPI))
     return Path(out)

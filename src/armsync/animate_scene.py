@@ -219,10 +219,15 @@ def _limits(tracks: _Tracks) -> tuple[Array, Array]:
     clouds = [tracks.path, *tracks.tips.values(), tracks.desired, tracks.reach]
     for arm in tracks.arms:
         clouds.extend(arm.points)
-    pts = np.vstack(clouds)[:, : tracks.dim]
+    return box(clouds, tracks.dim)
+
+
+def box(clouds: list[Array], dim: int) -> tuple[Array, Array]:
+    """Lower and upper corners of a box holding the points ``clouds``, with a margin."""
+    pts = np.vstack(clouds)[:, :dim]
     lo, hi = np.nanmin(pts, axis=0), np.nanmax(pts, axis=0)
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-        lo, hi = -np.ones(tracks.dim), np.ones(tracks.dim)
+        lo, hi = -np.ones(dim), np.ones(dim)
     span = max(float(np.max(hi - lo)), 1e-3)
     extra = MARGIN * span + 0.5 * np.maximum(0.0, 0.05 * span - (hi - lo))
     return lo - extra, hi + extra
