@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import armsync
+from armsync.config_redundancy import square
 from armsync.scenario import ScenarioError, from_dict, load_scenario, resolve, to_toml
 from tests.conftest import with_sim
 
@@ -37,7 +38,8 @@ def test_paper_scenario_has_the_papers_values() -> None:
 @pytest.mark.parametrize("name", armsync.scenario_names())
 def test_every_scenario_is_deterministic_and_finite(name: str) -> None:
     base = load_scenario(name)
-    sampled_only = base.realistic or base.recording is not None  # hardware, recorded leader
+    sampled_only = (base.realistic or base.recording is not None  # hardware, recorded leader
+                    or not square(base))  # n != m arms (config_redundancy)
     modes = ("sampled",) if sampled_only else ("continuous", "sampled")
     for mode in modes:
         sc = with_sim(base, mode=mode, t_end=SHORT_T_END)

@@ -106,10 +106,12 @@ class VirtualGains:
     L1: Array
     L2: Array
     pinv_damping: float = 0.01  # lambda [m] of Eq. (10)'s pseudo-inverse (n_m > m only)
+    nullspace_gain: float = 5.0  # k_0 [1/s]: q_v towards q_m in the null space (n_m > m)
     n: int = 2
 
     def __post_init__(self) -> None:
         positive(self.pinv_damping, "virtual.pinv_damping")
+        positive(self.nullspace_gain, "virtual.nullspace_gain")
         object.__setattr__(self, "L1", gain_matrix(self.L1, self.n, "virtual.L1"))
         object.__setattr__(self, "L2", gain_matrix(self.L2, self.n, "virtual.L2"))
         if float(np.min(np.linalg.eigvalsh(self.L2))) <= 0.25:
@@ -361,7 +363,7 @@ class Scenario:
                              f"{self.simulation.divergence_bound:g}")
         object.__setattr__(self, "workspace_map", resolve_map(self))
         x0, x1 = np.asarray(self.path.x_start), np.asarray(self.path.x_end)
-        for lam in np.linspace(0.0, 1.0, PATH_CHECK_POINTS):
+        for lam in np.linspace(0.0, 1.0, PATH_CHECK_POINTS * (self.recording is None)):
             for arm_name, arm, point in (("leader", self.leader, (1.0 - lam) * x0 + lam * x1),
                                          ("follower", self.follower, self.workspace_map.apply(
                                              (1.0 - lam) * x0 + lam * x1))):

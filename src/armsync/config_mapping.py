@@ -4,8 +4,9 @@ Positions map as ``p = diag(scale) R p_m + offset`` (``offset`` in m, in the fol
 base frame); ``R`` is the rotation of the leader's frame in the follower's, given as ZYX
 Euler angles ``rotation = [yaw, pitch, roll]`` [rad]. Orientation coordinates (relative
 to each arm's ``orientation_reference``) are composed as ``R E(phi_m)``; for a rotation
-about ``z`` that is the yaw angle plus ``yaw`` (constant: the rates are unchanged). A
-pitch or roll is refused in this step (it would make the Euler-angle map non-linear).
+about ``z`` that is the yaw angle plus ``yaw`` (constant: the rates are unchanged). With
+orientation coordinates a pitch or roll is refused (it would make the Euler-angle map
+non-linear); position-only coordinates (``"position"``) take any rotation.
 
 ``default`` fills the keys the table leaves out: ``"identity"`` (scale 1, offset 0) or
 ``"reach"`` (scale = follower reach / leader reach, offset = follower home -
@@ -22,7 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from armsync.models.base import ArmModel, Array, coordinate_groups
+from armsync.models.base import ArmModel, Array, coordinate_count, coordinate_groups
+from armsync.models.coordinates import components
+from armsync.models.pose import matrix_from_zyx
 
 #: Values of ``mapping.default``.
 MAPPING_DEFAULTS = ("identity", "reach")
@@ -83,10 +86,6 @@ class WorkspaceMap:
         if rot.size != 3:
             raise ValueError(f"mapping.rotation: expected [yaw, pitch, roll] (3 numbers) or "
                              f"one yaw, got {rot.size}")
-        if rot[1] != 0.0 or rot[2] != 0.0:
-            raise ValueError("mapping.rotation: only a rotation about z (yaw) is supported; "
-                             "pitch and roll must be 0 (a general rotation would make the "
-                             "map of the ZYX angles non-linear)")
         object.__setattr__(self, "rotation", tuple(map(float, rot)))
 
 
@@ -122,16 +121,25 @@ def resolve_map(sc: Any) -> ResolvedMap:
     table: WorkspaceMap = sc.mapping
     if not isinstance(table, WorkspaceMap):
         raise ValueError("mapping: expected a table")
-    n = sc.leader.n
+    n = coordinate_count(sc.leader)
     groups = coordinate_groups(sc.leader)
     if [(g, p) for g, p, _ in groups] != [(g, p) for g, p, _ in coordinate_groups(sc.follower)]:
         raise ValueError("mapping: leader and follower have different operational coordinates")
     pos = groups[0][1]
     d = pos.stop - pos.start
-    yaw = table.rotation[0]  # type: ignore[index]
-    R = np.eye(d)
-    c, s_ = math.cos(yaw), math.sin(yaw)
-    R[:2, :2] = [[c, -s_], [s_, c]]
+    yaw, pitch, roll = table.rotation  # type: ignore[misc]
+    if len(groups) > 1 and (pitch != 0.0 or roll != 0.0):
+        raise ValueError("mapping.rotation: with orientation coordinates only a rotation "
+                         "about z (yaw) is supported; pitch and roll must be 0 (a general "
+                         "rotation would make the map of the ZYX angles non-linear). "
+                         "Position-only coordinates take any rotation")
+    if d == 3:
+        R = matrix_from_zyx(np.array([yaw, pitch, roll]))
+    elif pitch != 0.0 or roll != 0.0:
+        raise ValueError("mapping.rotation: planar positions turn about z only (yaw)")
+    else:
+        c, s_ = math.cos(yaw), math.sin(yaw)
+        R = np.array([[c, -s_], [s_, c]])
     if table.scale is not None:
         scale = np.broadcast_to(np.atleast_1d(table.scale), (d,)) if np.ndim(table.scale) == 0 \
             else np.asarray(table.scale)
@@ -154,8 +162,12 @@ def resolve_map(sc: Any) -> ResolvedMap:
         offset = np.zeros(d)
     A, o = np.eye(n), np.zeros(n)
     A[pos, pos], o[pos] = SR, offset
-    if len(groups) > 1:
-        o[groups[1][1].start] = yaw  # the yaw angle of pose-zyx / the phi of planar-xyphi
+    if len(groups) > 1 and yaw != 0.0:  # the yaw angle of pose-zyx / the phi of planar-xyphi
+        names = components(getattr(sc.leader, "coordinates", "planar-xyphi"))
+        if names[groups[1][1].start] not in ("yaw", "phi"):
+            raise ValueError(f"mapping.rotation: a yaw needs the yaw among the coordinates "
+                             f"(the orientation coordinates are {list(names[d:])})")
+        o[groups[1][1].start] = yaw
     identity = bool(np.array_equal(A, np.eye(n)) and not np.any(o))
     if not identity and sc.follower_control.velocity_source != "virtual-manipulator":
         raise ValueError("mapping: is applied to the virtual manipulator's reference; "

@@ -38,7 +38,7 @@ from armsync.control.params import follower_params, initial_virtual_state
 from armsync.control.safety import REASONS, new_watchdog
 from armsync.control.sync import DIAGNOSTICS, NON_FINITE, make_follower_side
 from armsync.errors import InputError
-from armsync.models.base import Array, arm_dynamics, arm_kinematics
+from armsync.models.base import Array, arm_dynamics, arm_kinematics, coordinate_count
 
 #: The controller sample and command of the numpy path, for any pair of ArmModel objects.
 _, numpy_controller_step, numpy_command = make_follower_side(arm_kinematics, arm_dynamics)
@@ -94,12 +94,13 @@ class SyncController:
     def __init__(self, scenario: Scenario, backend: Backend = "auto") -> None:
         self.scenario = scenario
         self.backend = resolve_backend(scenario, backend)
-        n = scenario.leader.n
-        self.n = n
+        #: joints of the leader and of the follower, operational coordinates (n != m: issue 15)
+        self.n_m, self.m, self.n = (scenario.leader.n, coordinate_count(scenario.leader),
+                                    scenario.follower.n)
         self.params = follower_params(scenario)  # the named record the laws read
-        self._D = np.zeros((len(DIAGNOSTICS), n))
+        self._D = np.zeros((len(DIAGNOSTICS), self.n))  # rows of m components use the head
         self._tau = self._D[0]  # a view: written in place by every step
-        self._zero = np.zeros(n)
+        self._zero_m, self._zero_x = np.zeros(self.n_m), np.zeros(self.m)
         lead, fol = scenario.leader, scenario.controller_follower  # the model it believes
         self._c_m: Any = lead
         self._c: Any = fol
@@ -135,7 +136,7 @@ class SyncController:
         # clock's own rule always comes first when the clock runs
         self._max_missed = math.floor(safety.leader_timeout_s * sc.simulation.sample_rate_hz
                                       + 1e-9) + 1
-        self.watch = new_watchdog(self.n, self._max_missed)
+        self.watch = new_watchdog(self.n_m, self._max_missed, self.n)
         self.events: list[dict[str, object]] = []
 
     @property
@@ -156,7 +157,8 @@ class SyncController:
     @property
     def last(self) -> dict[str, Array]:
         """Diagnostics of the last step by :data:`DIAGNOSTICS` name (views)."""
-        return {name: self._D[i] for i, name in enumerate(DIAGNOSTICS)}
+        return {name: self._D[i] if name == "tau" else self._D[i, :self.m]
+                for i, name in enumerate(DIAGNOSTICS)}
 
     @property
     def steps(self) -> int:
@@ -198,9 +200,9 @@ class SyncController:
         """
         t = self._check_time(t)
         n = self.n
-        qm = self._zero if q_m is None else _vector("q_m", q_m, n)
+        qm = self._zero_m if q_m is None else _vector("q_m", q_m, self.n_m)
         q, dq = _vector("q", q, n), _vector("dq", dq, n)
-        v = self._zero if dx_m is None else _vector("dx_m", dx_m, n)
+        v = self._zero_x if dx_m is None else _vector("dx_m", dx_m, self.m)
         safety = self.scenario.safety
         try:
             code, entered = self._command_fn(
@@ -259,7 +261,7 @@ class SyncController:
         t = self._check_time(t)
         self.watch[0]["last_t"] = t
         n = self.n
-        self._step_fn(self.params, self.state, t, self._c_m, self._c, _vector("q_m", q_m, n),
-                      _vector("q", q, n), _vector("dq", dq, n),
-                      self._zero if dx_m is None else _vector("dx_m", dx_m, n), self._D)
+        self._step_fn(self.params, self.state, t, self._c_m, self._c,
+                      _vector("q_m", q_m, self.n_m), _vector("q", q, n), _vector("dq", dq, n),
+                      self._zero_x if dx_m is None else _vector("dx_m", dx_m, self.m), self._D)
         return self._tau.copy()

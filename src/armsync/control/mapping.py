@@ -1,9 +1,10 @@
 r"""The workspace map from the leader's operational space to the follower's (issue 15).
 
 A ``[mapping]`` table (:mod:`armsync.config_mapping`) resolves to a constant affine map
-``y = A x + o`` of the operational coordinates: ``A = blockdiag(diag(s) R_z(psi), I)``
-(position rows scaled and rotated about ``z``, orientation rows as they are) and
-``o = (offset, psi, 0, 0)`` (the yaw angle shifted by ``psi``). Its coefficients are
+``y = A x + o`` of the operational coordinates: ``A = blockdiag(diag(s) R, I)``
+(position rows scaled and rotated, by any ``R`` for position-only coordinates and about
+``z`` by ``psi`` otherwise; orientation rows as they are) and ``o = (offset, psi, 0, 0)``
+(the yaw angle shifted by ``psi``). Its coefficients are
 constant, so the mapped reference of the follower is
 
 .. math::

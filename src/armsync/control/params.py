@@ -34,7 +34,8 @@ def follower_dtype(n: int, p: int, n_f: int | None = None) -> np.dtype:
                      ("theta0", "f8", (p,)), ("theta_lo", "f8", (p,)),
                      ("theta_hi", "f8", (p,)), ("Gamma", "f8", (p, p)), ("sigma", "f8"),
                      ("dead_zone", "f8"), *map_fields(n), ("pinv_damping", "f8"),
-                     ("posture", "f8", (n_f,)), ("ns_K", "f8"), ("ns_D", "f8")])
+                     ("v_ns_gain", "f8"), ("posture", "f8", (n_f,)), ("ns_K", "f8"),
+                     ("ns_D", "f8")])
 
 
 def leader_dtype(n: int) -> np.dtype:
@@ -108,6 +109,7 @@ def follower_params(sc: Scenario) -> np.ndarray:
     wm = sc.workspace_map  # [mapping]: the follower's reference is the mapped x_v
     P["map_on"], P["map_A"], P["map_o"] = not wm.identity, wm.A, wm.o
     P["pinv_damping"] = sc.virtual.pinv_damping  # a leader with n_m > m (config_redundancy)
+    P["v_ns_gain"] = sc.virtual.nullspace_gain
     if n_f > n:  # a redundant follower: the posture its null space holds
         ns = fc.nullspace
         P["posture"] = ns.posture_of(sc.follower.inverse_kinematics(np.asarray(sc.initial.x)))

@@ -30,21 +30,26 @@ REASONS = {1: "no valid leader sample for more than {timeout:g} s",
            3: "the controller was not called for more than {timeout:g} s"}
 
 
-def watchdog_dtype(n: int) -> np.dtype:
-    """Fields of the watchdog: held samples and times, safe-mode entry, counters, limit."""
+def watchdog_dtype(n: int, n_f: int | None = None) -> np.dtype:
+    """Fields of the watchdog: held samples and times, safe-mode entry, counters, limit.
+
+    ``n``: the leader's joints (the held sample), ``n_f``: the follower's (default ``n``).
+    """
+    n_f = n if n_f is None else n_f
     return np.dtype([("last_qm", "f8", (n,)), ("has_last", "b1"), ("last_valid_t", "f8"),
                      ("safe_since", "f8"), ("missed", "i8"), ("steps", "i8"),
                      ("first_t", "f8"), ("last_t", "f8"), ("run_missed", "i8"),
-                     ("max_missed", "i8"), ("reason", "i8"), ("last_q", "f8", (n,)),
+                     ("max_missed", "i8"), ("reason", "i8"), ("last_q", "f8", (n_f,)),
                      ("has_q", "b1")])
 
 
-def new_watchdog(n: int, max_missed: int = 2**62) -> np.ndarray:
+def new_watchdog(n: int, max_missed: int = 2**62, n_f: int | None = None) -> np.ndarray:
     """A fresh watchdog record: nothing held, not in safe mode.
 
-    ``max_missed``: consecutive missing samples allowed (``timeout x rate``).
+    ``max_missed``: consecutive missing samples allowed (``timeout x rate``); ``n``, ``n_f``
+    as in :func:`watchdog_dtype`.
     """
-    W = np.zeros(1, watchdog_dtype(n))
+    W = np.zeros(1, watchdog_dtype(n, n_f))
     W["last_valid_t"] = W["safe_since"] = W["first_t"] = W["last_t"] = math.nan
     W["max_missed"] = max_missed
     return W

@@ -30,7 +30,7 @@ from armsync.control.follower import (
 )
 from armsync.control.mapping import map_reference
 from armsync.control.safety import all_finite, safe_state, safe_stop_torque, watchdog
-from armsync.control.virtual import virtual_euler, virtual_law
+from armsync.control.virtual import virtual_euler, virtual_law, virtual_posture
 from armsync.linalg import add, fresh, mv, put, scale
 from armsync.models.base import Array, arm_regressor
 from armsync.opspace import is_square, joint_torque, nullspace_torque, opspace_from_joint
@@ -145,6 +145,8 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
         dx = mv(J, dq)
         tau, dq_v, dz, dx_v, e_v, e, s, dy_v, ddy_v = sync_law(P, q_v, z, x_m, x_v, J_v, x,
                                                                dx, J, M_x, C_x, F_x, g_x, dx_m)
+        if not is_square(J_v):  # a redundant leader: its copy stays near q_m (null space)
+            dq_v = add(dq_v, virtual_posture(J_v, q_v, q_m, P["pinv_damping"], P["v_ns_gain"]))
         dtheta = scale(0.0, theta)
         if P["law"] == ADAPTIVE:  # (A1)-(A2) in place of Eq. 28
             dq_r, ddq_r = joint_reference(J_inv, dJ, dy_v, ddy_v)

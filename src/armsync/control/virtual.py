@@ -13,7 +13,12 @@ kinematics; its state ``(q_v, z)`` is passed in and returned, never kept here.
 
 A leader with more joints than coordinates (``J_m`` is ``m x n_m``, issue 15) solves (10)
 with the damped pseudo-inverse ``J_m^T (J_m J_m^T + lambda^2 I)^-1`` (``virtual.pinv_damping``),
-the least-norm joint rate that gives (19) up to the damping.
+the least-norm joint rate that gives (19) up to the damping. Its ``n_m - m`` extra joints
+are then free: left alone, ``q_v`` wanders in the leader's null space, away from the
+configurations the leader is in and into singular ones. :func:`virtual_posture` (not in
+the paper, whose arms have ``n = m``) pulls it towards the measured ``q_m`` in that null
+space only, ``(I - J^+ J) k_0 (q_m - q_v)`` (``virtual.nullspace_gain``), which leaves
+``dx_v`` of (19) unchanged.
 
 References
 ----------
@@ -63,6 +68,18 @@ def virtual_law(x_v: Array, J_v: Array, x_m: Array, z: Array, L1: Array, L2: Arr
         dq_v = solve(J_v, dx_v)  # (10), i.e. J_m(q_v) dq_v = dx_v of (6)
     dz = fresh(e_v)  # (11)
     return dq_v, dz, dx_v, e_v
+
+
+@register_jitable
+def virtual_posture(J_v: Array, q_v: Array, q_m: Array, pinv_damping: float, k_0: float
+                    ) -> Array:
+    """``(I - J^+ J_v) k_0 (q_m - q_v)``: the null-space rate of a redundant copy (pure).
+
+    ``J^+`` is the damped pseudo-inverse of (10); the term moves ``q_v`` towards the
+    measured leader configuration without changing ``J_v dq_v`` (up to the damping).
+    """
+    r = scale(k_0, sub(q_m, q_v))
+    return sub(r, mv(damped_pinv(J_v, pinv_damping), mv(J_v, r)))
 
 
 @register_jitable
