@@ -237,9 +237,6 @@ def check_recorded(sc: Any) -> None:
     if sc.simulation.mode == "continuous":
         raise ValueError("simulation.mode: a recorded leader is sampled data; it needs "
                          "mode = 'sampled' (the controller sees it at its ticks)")
-    if sc.plant.backend == "mujoco":
-        raise ValueError("plant.backend: a recorded leader with a MuJoCo plant is not "
-                         "supported yet; use plant.backend = 'ode'")
     if rec.n != sc.leader.n or rec.data.q.shape[1] != sc.leader.n:
         raise ValueError(f"leader.recording: {rec.data.q.shape[1]} joints, the leader model "
                          f"has {sc.leader.n}")

@@ -8,6 +8,7 @@ and ``k_r^2 I_m`` as armature, and loses only the coupling ``k_r2 I_m2 = 0.1 kg 
 (docs/realistic.md shows its size). A URDF arm is MuJoCo's import of the same URDF
 (:func:`armsync.models.mujoco_urdf.urdf_mujoco_model`). MuJoCo resets the state silently on
 instability, so :class:`MujocoPlant` checks its warnings after every step and raises instead.
+A recorded leader has no plant: :class:`StillArm` stands in for it.
 """
 
 from __future__ import annotations
@@ -88,6 +89,28 @@ class OdePlant:
         q, dq = self._rk4(self._c, self._q, self._dq, np.asarray(tau, dtype=float), h,
                           self.substeps)
         self._q, self._dq = np.array(q), np.array(dq)
+
+
+class StillArm:
+    """An arm that is not simulated (a recorded leader): its state stays the initial one.
+
+    The realistic loop's encoders still sample it, so the random draws are those of a
+    simulated arm; nothing reads those samples. It has no ``step``: nothing moves it.
+    """
+
+    def __init__(self, q: Array, dq: Array, name: str) -> None:
+        self.name = name
+        self._q, self._dq = q.copy(), dq.copy()
+
+    @property
+    def q(self) -> Array:
+        """Joint positions (the initial ones)."""
+        return self._q
+
+    @property
+    def dq(self) -> Array:
+        """Joint velocities (the initial ones)."""
+        return self._dq
 
 
 def planar2_mjcf(p: Planar2, timestep: float, integrator: str) -> str:

@@ -160,11 +160,15 @@ def _failure(sc: Scenario, code: int, arm: int, t: float) -> Failure:
 
 
 def _plants(sc: Scenario, q_m: Array, dq_m: Array, q: Array, dq: Array) -> list[Any]:
-    """The leader's and the follower's plant objects, at their initial state."""
-    from armsync.plants import make_plant
+    """The leader's and the follower's plant objects, at their initial state.
+
+    A recorded leader has no plant: a :class:`~armsync.plants.StillArm` at ``q_m``.
+    """
+    from armsync.plants import StillArm, make_plant
 
     st, hw = sc.simulation, sc.plant
-    return [make_plant(model, qq, dd, backend=hw.backend, timestep=hw.timestep,
+    return [StillArm(qq, dd, name) if name == "leader" and sc.recording is not None else
+            make_plant(model, qq, dd, backend=hw.backend, timestep=hw.timestep,
                        integrator=hw.integrator, substeps=st.plant_substeps, name=name)
             for name, model, qq, dd in (("leader", sc.leader, q_m, dq_m),
                                         ("follower", sc.follower, q, dq))]
@@ -246,10 +250,16 @@ def _engine_driven(sc: Scenario, grid: Array, rng: Any, R: dict[str, Any],
     hw, n = sc.plant, sc.leader.n
     plants = _plants(sc, q_m, dq_m, q, dq)
     pm, pf = plants
-    assert isinstance(pm, MujocoPlant) and isinstance(pf, MujocoPlant)
-    dm, df = pm.data, pf.data
-    views = (dm.qpos, dm.qvel, df.qpos, df.qvel, dm.warning.number, pm.warning_baseline,
-             df.warning.number, pf.warning_baseline, dm.ctrl, df.ctrl)
+    assert isinstance(pf, MujocoPlant)
+    df = pf.data
+    if isinstance(pm, MujocoPlant):
+        dm = pm.data
+        lead = (dm.qpos, dm.qvel, dm.warning.number, pm.warning_baseline, dm.ctrl)
+    else:  # a recorded leader: no engine; its encoders sample the still initial state
+        none = np.zeros_like(pf.warning_baseline)
+        lead = (pm.q, pm.dq, none, none.copy(), np.zeros(n))
+    views = (lead[0], lead[1], df.qpos, df.qvel, lead[2], lead[3], df.warning.number,
+             pf.warning_baseline, lead[4], df.ctrl)
     nsteps = np.maximum(1, np.rint(np.diff(grid) / hw.timestep)).astype(int).tolist()
     c_m = sc.leader.coeffs  # type: ignore[attr-defined]
     c = sc.controller_follower.coeffs  # type: ignore[attr-defined]
@@ -258,7 +268,8 @@ def _engine_driven(sc: Scenario, grid: Array, rng: Any, R: dict[str, Any],
     args = (grid, rng, *recs, c_m, c, *views, q_m0, q0, nan_times, gaps, R["rec"], R["arrived"],
             R["LB"], R["LD"], D, rows, cond)
     period = planar2.bound_entry(planar2.realistic_engine_period, 0, *args)
-    step, mm, mf = mujoco.mj_step, pm.model, pf.model
+    step, mf = mujoco.mj_step, pf.model
+    mm = pm.model if isinstance(pm, MujocoPlant) else None
     for k in range(grid.size):
         t = float(grid[k])
         tick(t)
@@ -271,7 +282,8 @@ def _engine_driven(sc: Scenario, grid: Array, rng: Any, R: dict[str, Any],
             return k, _failure(sc, code, arm, t)
         if k == grid.size - 1:
             break
-        step(mm, dm, nstep=nsteps[k])
+        if mm is not None:
+            step(mm, dm, nstep=nsteps[k])
         step(mf, df, nstep=nsteps[k])
     return grid.size, None
 

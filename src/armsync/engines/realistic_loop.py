@@ -270,7 +270,9 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
 
         ``qpos``, ``qvel``, ``ctrl`` and the warning counters are the engine's own arrays
         (views); the caller steps the engine to ``t_{k+1}`` in between (``rec``,
-        ``arrived``: as in ``tick``, empty: MuJoCo plants have simulated leaders). Returns
+        ``arrived``: as in ``tick``; a recorded leader has no engine: ``qpos_m``, ``qvel_m``
+        stay its initial state, which its encoders sample, and ``tick`` gets ``rec[1, k]``,
+        ``rec[2, k]``). Returns
         ``(code, arm)``: a ``tick`` code, or :data:`ENGINE_WARNING` when a warning counter
         rose (the engine would reset its state silently).
         """
@@ -281,6 +283,8 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
                 return ENGINE_WARNING, 2
         q_m, dq_m, q, dq = qpos_m.copy(), qvel_m.copy(), qpos.copy(), qvel.copy()
         sample_both(rng, SS, Em, Ef, times[k], q_m, dq_m, q, dq)
+        if rec.shape[1] > 0:  # a recorded leader (as ode_loop passes it to tick)
+            q_m, dq_m = rec[1, k].copy(), rec[2, k].copy()
         code, arm, _, tau_m, tau = tick(k, times, rng, PL, PF, RS, S, W, ES, LS, SS, Em, Ef,
                                         Am, Af, c_m, c, q_m, dq_m, q, dq, q_m0, q0,
                                         nan_times, gaps, rec, arrived, LB, LD, D,
