@@ -1,0 +1,192 @@
+"""Live use (armsync.live): the UDP wire format, the inbox's order, and a real 1 kHz loop.
+
+The loop test runs a sender subprocess (``python -m armsync.live.udp --role sender``) on
+127.0.0.1 and the receiver here, for 1.3 s at 1 kHz. Its bounds are loose on purpose: the
+machine has 2 cores and may be loaded; speed is measured in docs/embedding.md, not here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import armsync
+from armsync.config import Scenario
+from armsync.live.stats import RECORDS
+from armsync.live.udp import bind_receiver, run_receiver
+from armsync.live.wire import HEADER, SEQ_MOD, Inbox, decode, encode, newer
+
+RATE_HZ = 1000.0
+#: Samples the sender streams (1 s at 1 kHz), and the receiver's extra time after them.
+SENT = 1000
+TAIL_S = 0.3
+#: The watchdog's timeout in the loop test: the scenario's 20 ms is shorter than a stall
+#: of the sender process on a loaded 2-core machine; the behaviour tested is the same.
+TIMEOUT_S = 0.1
+#: Ticks the watchdog may fire late (a tick delayed by the scheduler) [s].
+SAFE_SLACK_S = 0.05
+#: Fraction of the datagrams that must arrive (loopback loses none unless the receiver
+#: stalls long enough to fill its socket buffer).
+MIN_RECEIVED = 0.9
+#: The first sample used is among the first few (the sender starts when the loop is ready).
+FIRST_SEQ = 50
+#: The period's mean must be within this of 1 ms (late ticks are caught up, not skipped).
+PERIOD_TOL = 0.1
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
+
+
+def test_a_datagram_carries_seq_stamp_and_positions_bit_for_bit() -> None:
+    q = np.array([-0.0, 5e-324, np.nan, np.inf, 1.0 / 3.0, -2.718281828459045])
+    data = encode(SEQ_MOD + 7, 12.5, q)
+    assert len(data) == HEADER.size + 8 * q.size == 60
+    seq, stamp, back = decode(data, q.size)
+    assert (seq, stamp) == (7, 12.5)  # modulo 2**32
+    assert np.array_equal(_bits(back), _bits(q))
+    seq2, stamp2, back2 = decode(data)  # n inferred from the length
+    assert (seq2, stamp2) == (7, 12.5) and np.array_equal(_bits(back2), _bits(q))
+    assert data[:4] == (7).to_bytes(4, "little")  # little endian on any host
+
+
+def test_bad_datagrams_are_refused_with_a_clear_error() -> None:
+    good = encode(1, 0.5, np.array([0.1, 0.2]))
+    with pytest.raises(ValueError, match=r"datagram of 28 bytes: expected 36 \(12 \+ 8 x 3"):
+        decode(good, 3)
+    for data in (good[:-1], good[:12], b""):
+        with pytest.raises(ValueError, match="12 \\+ 8 n bytes"):
+            decode(data)
+    for stamp in (math.nan, math.inf):
+        bad = HEADER.pack(2, stamp) + np.zeros(2).tobytes()
+        with pytest.raises(ValueError, match="datagram 2: the stamp is not finite"):
+            decode(bad, 2)
+        with pytest.raises(ValueError, match="stamp: must be finite"):
+            encode(2, stamp, np.zeros(2))
+    with pytest.raises(ValueError, match="q_m: expected a vector"):
+        encode(3, 0.0, np.zeros((2, 2)))
+
+
+def test_sequence_order_wraps_at_2_to_the_32() -> None:
+    assert newer(5, 4) and not newer(4, 5) and not newer(4, 4)
+    assert newer(0, SEQ_MOD - 1) and newer(3, SEQ_MOD - 2) and not newer(SEQ_MOD - 1, 0)
+
+
+def test_the_inbox_keeps_the_newest_and_counts_old_and_bad_datagrams() -> None:
+    with bind_receiver("127.0.0.1", 0) as rx, \
+            socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+        inbox = Inbox(rx, 2)
+        assert inbox.drain() is None
+
+        def send(*items: int | bytes) -> None:
+            for item in items:
+                tx.sendto(item if isinstance(item, bytes) else
+                          encode(item, float(item), np.array([item, -item], float)),
+                          rx.getsockname())
+            time.sleep(0.05)  # loopback delivery
+
+        send(5, 3, b"garbage", 7, 6)
+        seq, stamp, q = inbox.drain()  # type: ignore[misc]
+        assert (seq, stamp, q.tolist()) == (7, 7.0, [7.0, -7.0])
+        assert (inbox.received, inbox.superseded, inbox.out_of_order, inbox.bad) == (4, 3, 0, 1)
+        send(4, encode(9, 9.0, np.zeros(3)), 10)  # one late, one of the wrong size
+        assert inbox.drain()[0] == 10  # type: ignore[index]
+        assert (inbox.received, inbox.out_of_order, inbox.bad, inbox.span) == (6, 1, 2, 4)
+        assert inbox.drain() is None
+
+
+@pytest.fixture(scope="module")
+def scenario() -> Scenario:
+    sc = armsync.load_scenario("paper")
+    return dataclasses.replace(sc, safety=dataclasses.replace(sc.safety,
+                                                              leader_timeout_s=TIMEOUT_S))
+
+
+def _leader_positions(sc: Scenario, count: int) -> np.ndarray:
+    """The leader on its desired path (IK of x_d(t)), one row per 1 / RATE_HZ."""
+    return np.array([sc.leader.inverse_kinematics(sc.path(k / RATE_HZ)[0])
+                     for k in range(count)])
+
+
+@pytest.fixture(scope="module")
+def live(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory) -> tuple:
+    samples = _leader_positions(scenario, SENT)
+    path = Path(tmp_path_factory.mktemp("live")) / "q_m.npy"
+    np.save(path, samples)
+    with bind_receiver("127.0.0.1", 0) as sock:
+        port = sock.getsockname()[1]
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:  # two bad ones first
+            tx.sendto(b"\x00" * 27, ("127.0.0.1", port))
+            tx.sendto(HEADER.pack(0, math.nan) + samples[0].tobytes(), ("127.0.0.1", port))
+        cmd = [sys.executable, "-m", "armsync.live.udp", "--role", "sender", "--port",
+               str(port), "--samples", str(path), "--rate", str(RATE_HZ)]
+        senders: list[subprocess.Popen[str]] = []
+        try:  # numpy backend: no compile time on a cold numba cache
+            run = run_receiver(sock, scenario, duration_s=SENT / RATE_HZ + TAIL_S,
+                               rate_hz=RATE_HZ, backend="numpy", wait_s=60.0,
+                               on_ready=lambda: senders.append(subprocess.Popen(
+                                   cmd, stdout=subprocess.PIPE, text=True)))
+        finally:
+            out = [p.communicate(timeout=60.0)[0] for p in senders]
+    assert len(senders) == 1 and senders[0].returncode == 0 and f"sent {SENT} samples" in out[0]
+    return run, samples
+
+
+def test_most_datagrams_arrive_and_are_the_sent_positions_bit_for_bit(live: tuple) -> None:
+    run, samples = live
+    s, r = run.stats, run.records
+    assert s["received_fraction"] > MIN_RECEIVED and s["received"] <= SENT
+    assert s["bad"] == 2  # the two bad datagrams were counted and dropped
+    assert 0 <= s["lost"] <= SENT - s["received"]
+    used = r["seq"] >= 0
+    seq = r["seq"][used]
+    assert seq[0] < FIRST_SEQ and np.all(np.diff(seq) > 0)  # the first few, never back
+    assert s["new_samples"] == used.sum() and s["received"] - s["dropped"] == used.sum()
+    assert np.array_equal(_bits(r["q_m"][used]), _bits(samples[seq]))
+    assert np.all(np.isnan(r["q_m"][~used]))
+
+
+def test_the_loop_commands_finite_torques_then_the_watchdog_stops_the_follower(
+        live: tuple, scenario: Scenario) -> None:
+    run, _ = live
+    s, r = run.stats, run.records
+    assert np.all(np.isfinite(r["tau"])) and np.all(np.isfinite(r["q"]))
+    after = s["safe_mode_s"] - s["last_sample_s"]
+    assert abs(after - TIMEOUT_S) <= SAFE_SLACK_S, (run.events, s)
+    assert [e["event"] for e in run.events] == ["safe-mode"], run.events
+    assert "leader sample" in str(run.events[0]["reason"])  # the timeout or the count
+    model, damping = scenario.controller_follower, scenario.safety.stop_damping
+    stop = np.array([model.gravity(q) - damping * dq for q, dq in zip(r["q"], r["dq"],
+                                                                      strict=True)])
+    safe = r["t"] >= s["safe_mode_s"]
+    assert safe.sum() > 0.5 * (TAIL_S - TIMEOUT_S - SAFE_SLACK_S) * RATE_HZ  # in safe mode
+    np.testing.assert_allclose(r["tau"][safe], stop[safe], rtol=1e-12, atol=1e-12)
+    streaming = r["t"] <= s["last_sample_s"]
+    gap = np.abs(r["tau"][streaming] - stop[streaming]).max(axis=1)
+    assert np.all(gap > 1e-6), (np.flatnonzero(gap <= 1e-6), s)  # the laws ran
+    assert s["leader_samples_missed"] >= safe.sum()
+
+
+def test_the_statistics_are_there_and_sane(live: tuple) -> None:
+    run, _ = live
+    s, r = run.stats, run.records
+    assert set(r) == set(RECORDS)
+    n_ticks = round((SENT / RATE_HZ + TAIL_S) * RATE_HZ)
+    assert s["ticks"] == len(r["t"]) == n_ticks and 0 <= s["late_ticks"] < n_ticks
+    assert abs(s["period_mean_ms"] - 1e3 / RATE_HZ) < PERIOD_TOL * 1e3 / RATE_HZ, s
+    assert 0 <= s["period_std_ms"] and s["period_mean_ms"] <= s["period_p99_ms"] \
+        <= s["period_max_ms"]
+    assert 0 < s["step_mean_us"] <= s["step_max_us"] and s["step_p99_us"] <= s["step_max_us"]
+    assert np.all(np.diff(r["t"]) > 0) and 0.0 <= r["t"][0] < 1.0 / RATE_HZ
+    age = r["age_s"][r["t"] <= s["last_sample_s"]]
+    assert np.all(age >= 0.0)  # stamp and receiver: the same monotonic clock
+    assert 0 <= s["stale_ticks"] < s["ticks"] and s["age_mean_ms"] <= s["age_max_ms"]
+    assert math.isfinite(s["sync_error_m"]) and s["sync_error_m"] > 0
