@@ -19,6 +19,7 @@ import pytest
 
 import armsync
 from armsync.config import Scenario
+from armsync.config_redundancy import square
 from armsync.engines.state import STATE_BLOCKS, write_signals
 from armsync.result import SIGNALS, Result
 from tests.conftest import with_sim
@@ -169,6 +170,12 @@ def test_compiled_and_numpy_paths_agree_on_every_builtin_scenario(name: str) -> 
     """Sampled runs (every realistic one as it is) to round-off; continuous: the same RHS."""
     sc = armsync.load_scenario(name)
     slow, fast = _backends(sc)
+    if not square(sc):  # n != m: the numpy path only, and the compiled ones say so
+        assert fast == "numpy"
+        for backend in ("numba", "fused"):
+            with pytest.raises(ValueError, match="simulation.backend"):
+                with_sim(sc, backend=backend)
+        return
     assert fast != "numpy", f"{name} has no compiled path"
     mode = sc.simulation.mode
     sampled = with_sim(sc, mode="sampled", t_end=T_COMPARE)
@@ -206,7 +213,7 @@ def test_realistic_engine_equals_the_ideal_one_with_ideal_hardware(paper: Scenar
     from armsync.result import empty_signals
 
     sc = with_sim(paper, mode="sampled", t_end=T_COMPARE)
-    a, b = empty_signals(sc.simulation.n_samples, 2), empty_signals(sc.simulation.n_samples, 2)
+    a, b = empty_signals(sc.simulation.n_samples, sc), empty_signals(sc.simulation.n_samples, sc)
     fa, _, _ = sampled.run(sc, a, Ticker(None, T_COMPARE))
     fb, _, _ = realistic.run(sc, b)
     assert fa == fb == sc.simulation.n_samples

@@ -82,7 +82,7 @@ def test_without_the_mismatch_ode_and_mujoco_agree_to_round_off(paper: Scenario)
 def test_hardware_loop_with_ideal_parts_is_the_standard_loop(paper: Scenario) -> None:
     sc = with_sim(paper, mode="sampled", t_end=2.0)
     ref = armsync.simulate(sc)
-    sig = empty_signals(sc.simulation.n_samples, 2)
+    sig = empty_signals(sc.simulation.n_samples, sc)
     filled, failure, _ = realistic.run(sc, sig)
     assert failure is None and filled == ref.t.size
     for key in ref.signals:

@@ -105,7 +105,7 @@ class VirtualGains:
 
     L1: Array
     L2: Array
-    pinv_damping: float = 0.01  # lambda [m] of Eq. (10)'s pseudo-inverse (n_m > m only)
+    pinv_damping: float = 0.01  # lambda [m] of the damped pseudo-inverse (n_m > m)
     nullspace_gain: float = 5.0  # k_0 [1/s]: q_v towards q_m in the null space (n_m > m)
     n: int = 2
 
