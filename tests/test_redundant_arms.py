@@ -138,3 +138,33 @@ def test_a_simulated_redundant_leader_is_refused(tmp_path: Path) -> None:
                     'q_seed = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]\n')
     with pytest.raises(ValueError, match="leader.coordinates: a simulated leader needs"):
         armsync.load_scenario(path)
+
+
+def test_teleop_runs_an_so101_lerobot_dataset_not_in_the_repository(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from armsync.cli import main
+    from armsync.recording.lerobot import write_synthetic
+
+    root = write_synthetic(tmp_path / "so101", version="v2.1", episodes=2, fps=50, seconds=2.0)
+    out = tmp_path / "out"
+    argv = ["teleop", str(root), "--leader", "so101", "--follower", "ur5", "--episode", "1",
+            "--norm-mode", "degrees", "--units", "deg", "--out", str(out), "--quiet"]
+    assert main(argv) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["status"] == "ok" and abs(m["t_end_s"] - 1.98) < 1e-9
+    assert m["errors"]["estimate"]["position"]["at_end"] < 0.05
+    assert len(m["max_abs_joint_torque_Nm"]["follower"]) == 6 and "nullspace" in m
+    # a frame far outside the SO-101's joint limits: exit 2 naming the file, row and column
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    data = next((root / "data").rglob("episode_000001.parquet"))
+    table = pq.read_table(data).to_pydict()
+    table["observation.state"][7] = [400.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    pq.write_table(pa.table(table, schema=pq.read_schema(data)), data)
+    capsys.readouterr()
+    assert main([*argv[:-3], "--out", str(tmp_path / "bad"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "so101: row 8, column 'shoulder_pan': 6.98132 rad" in err, err

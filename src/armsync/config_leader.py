@@ -22,6 +22,8 @@ from armsync.recording import FORMATS, Recording, check_limits, format_of, load
 
 #: Where the leader's joint positions come from (``[leader] source``).
 LEADER_SOURCES = ("simulated", "recorded")
+#: Length [m] of the ``[path]`` of a recorded leader that gives none (nothing tracks it).
+UNUSED_PATH_M = 1e-3
 #: Keys of ``[leader.recording]`` for every format; other keys go to the reader of a
 #: LeRobot or ROS recording (``episode``, ``feature``, ``topic``, ...).
 RECORDING_KEYS = ("path", "format", "time_column", "joint_columns", "units", "offsets",
@@ -207,11 +209,13 @@ def recorded_leader(table: dict[str, Any], leader: ArmModel) -> RecordedLeader:
 
 def recorded_defaults(table: str, values: dict[str, Any], rec: RecordedLeader,
                       leader: ArmModel) -> dict[str, Any]:
-    """A table's values with what a recorded leader sets: ``t_end`` and ``initial.x_m``.
+    """A table's values with what a recorded leader sets: ``t_end``, ``initial.x_m``, ``[path]``.
 
     ``simulation.t_end`` defaults to the recording's length (down to the controller
     grid); ``initial.x_m`` is the recording's first sample (a value in the file is
-    replaced: the recording is where the leader is).
+    replaced: the recording is where the leader is). ``[path]`` may be left out: the
+    leader tracks none, and its ``x_d`` (plots only) is then a still point,
+    :data:`UNUSED_PATH_M` from the first sample.
     """
     if table == "simulation" and "t_end" not in values:
         rate = values.get("sample_rate_hz", 1000.0)
@@ -220,6 +224,10 @@ def recorded_defaults(table: str, values: dict[str, Any], rec: RecordedLeader,
             return {**values, "t_end": max(steps, 1) / rate}
     if table == "initial":
         return {**values, "x_m": [float(v) for v in leader.fk(rec.data.q[0])]}
+    if table == "path" and not values:  # none given: a recorded leader tracks no path
+        x0 = [float(v) for v in leader.fk(rec.data.q[0])]
+        return {"x_start": x0, "x_end": [x0[0] + UNUSED_PATH_M, *x0[1:]], "t_f": 1.0,
+                "t_c": 0.25, "v_max": 1.0}
     return values
 
 

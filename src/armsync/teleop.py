@@ -13,8 +13,8 @@ parts that exist: the arms' tables come from the built-in scenarios (:data:`ARM_
 - ``[initial]``: the virtual manipulator starts on the leader's first sample, the follower
   at its home position (that of the built-in scenario its table comes from) with the
   leader's first orientation, so that it starts on the mapped leader (:func:`complete`);
-- a ``[path]`` that the validator accepts and nothing uses (a recorded leader tracks no
-  path): 1 mm from the leader's first sample, so that it is valid wherever the start is;
+- no ``[path]``: a recorded leader tracks none (:func:`armsync.config_leader.recorded_defaults`
+  fills a still one for the plots);
 - gains: ``[leader_control]`` and ``[virtual]`` of the leader's built-in scenario,
   ``[follower_control]`` and the controller rate of the follower's (both of the pair's
   scenario where there is one); ``t_end`` is left to its recorded-leader default, the
@@ -43,20 +43,17 @@ ARM_PRESETS: dict[str, dict[str, tuple[str, str]]] = {
     "ur10": {"follower": ("ur5-to-ur10", "follower")},
     "z1": {"leader": ("z1-to-ur5", "leader")},
     "panda": {"follower": ("ur5-to-panda", "follower")},
+    "so101": {"leader": ("so101-to-ur5", "leader")},
 }
 #: Built-in scenarios of a ``(leader, follower)`` pair: both tables and the gains come
 #: from it (the arms' coordinates and orientation references agree there).
 PAIRS: dict[tuple[str, str], str] = {
     ("paper", "paper"): "paper", ("ur5", "ur10"): "ur5-to-ur10", ("z1", "ur5"): "z1-to-ur5",
-    ("ur5", "panda"): "ur5-to-panda",
+    ("ur5", "panda"): "ur5-to-panda", ("so101", "ur5"): "so101-to-ur5",
 }
 #: Tables taken as they are from the leader's and from the follower's scenario.
 LEADER_TABLES = ("leader_control", "virtual")
 FOLLOWER_TABLES = ("follower_control",)
-#: Length [m] of the unused ``[path]``, along the first position axis.
-PATH_STEP_M = 1e-3
-#: The unused ``[path]``'s duration, acceleration time [s] and speed limit [m/s].
-PATH_T_F, PATH_T_C, PATH_V_MAX = 1.0, 0.25, 1.0
 #: Options of ``armsync teleop`` by the recording formats they belong to.
 FORMAT_OPTIONS = {"episode": ("lerobot",), "feature": ("lerobot",),
                   "norm_mode": ("lerobot",), "topic": ("mcap", "rosbag"),
@@ -97,7 +94,7 @@ def sources(leader: str, follower: str) -> tuple[ArmSource, ArmSource]:
 
 
 def preset_scenario(leader: str, follower: str, recording: dict[str, Any]) -> dict[str, Any]:
-    """The raw scenario of the pair, without ``[initial]`` and ``[path]`` (see :func:`complete`).
+    """The raw scenario of the pair, without ``[initial]`` (see :func:`complete`).
 
     ``recording`` is the ``[leader.recording]`` table (:func:`recording_table`).
     ``[leader_control]`` and ``[virtual]`` come from the leader's scenario,
@@ -289,7 +286,7 @@ def _yaw(raw: dict[str, Any]) -> float:
 
 def complete(raw: dict[str, Any], leader: ArmModel, follower: ArmModel,
              follower_home: list[float]) -> dict[str, Any]:
-    """``raw`` with ``[initial]`` and ``[path]`` filled in where they are not given.
+    """``raw`` with ``[initial]`` filled in where it is not given.
 
     ``initial.x_v`` is ``x_m(0)``; ``initial.x`` the follower's home position with the
     leader's first orientation (plus the mapping's yaw), so that with the default mapping
@@ -311,11 +308,6 @@ def complete(raw: dict[str, Any], leader: ArmModel, follower: ArmModel,
             x[part.start] += _yaw(raw)
         initial["x"] = x.tolist()
     raw["initial"] = initial
-    if not raw.get("path"):
-        x_end = x_m0.copy()
-        x_end[0] += PATH_STEP_M
-        raw["path"] = {"x_start": x_m0.tolist(), "x_end": x_end.tolist(), "t_f": PATH_T_F,
-                       "t_c": PATH_T_C, "v_max": PATH_V_MAX}
     return raw
 
 
@@ -328,6 +320,6 @@ def header(leader: ArmSource, follower: ArmSource) -> str:
             f"# with [follower_control] and the rate of {follower.scenario!r}.\n"
             "# [mapping] default = \"reach\": scale = follower reach / leader reach, offset = "
             "follower home\n# (initial.x) - scale x_m(0) (docs/teleoperation.md).\n"
-            "# [path] is UNUSED: a recorded leader tracks no path; the schema needs one (it "
-            "gives the\n# x_d of the plots): 1 mm from the leader's first sample.\n"
+            "# [path] is UNUSED: a recorded leader tracks no path (it gives the x_d of the "
+            "plots).\n"
             "# Run it again: armsync run FILE --out DIR.\n\n")
