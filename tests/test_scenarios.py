@@ -46,7 +46,7 @@ def test_every_scenario_is_deterministic_and_finite(name: str) -> None:
         a, b = armsync.simulate(sc), armsync.simulate(sc)
         assert a.status == "ok" and a.t.size == 1001
         for key in a.signals:
-            if key == "tau_m" and base.recording is not None:  # no leader plant: no torque
+            if key in ("tau_m", "tau_m_cmd") and base.recording is not None:  # no leader plant
                 assert np.all(np.isnan(a[key])), key
             else:
                 assert np.all(np.isfinite(a[key])), key

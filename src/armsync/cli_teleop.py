@@ -73,6 +73,8 @@ def teleop(args: argparse.Namespace, run: Callable[[argparse.Namespace], int]) -
     tp.check_pair(raw, leader, follower, (args.leader, args.follower))
     raw = tp.complete(raw, leader, follower, tp.home(foll))
     sc = from_dict(raw)
+    if tp.widen_watchdog(raw, sc):  # a 30 fps recording: the 20 ms default would trip
+        sc = from_dict(raw)
     head = tp.header(lead, foll)
     if not args.quiet:
         rec, m = sc.recording, sc.workspace_map

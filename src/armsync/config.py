@@ -336,6 +336,8 @@ class Scenario:
                              f"controller rate {self.simulation.sample_rate_hz} Hz")
         if self.plant.backend == "mujoco":
             for side, p2 in (("leader", self.leader), ("follower", self.follower)):
+                if side == "leader" and self.recording is not None:
+                    continue  # a recorded leader is not simulated
                 if not isinstance(p2, Planar2):  # a URDF arm (MuJoCo's URDF import)
                     from armsync.models.mujoco_urdf import check_mujoco_arm
 

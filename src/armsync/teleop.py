@@ -311,6 +311,29 @@ def complete(raw: dict[str, Any], leader: ArmModel, follower: ArmModel,
     return raw
 
 
+#: ``armsync teleop`` sets ``safety.leader_timeout_s`` to this many median sample periods
+#: of the recording when the default would be shorter than two of them.
+WATCHDOG_PERIODS = 3.0
+
+
+def widen_watchdog(raw: dict[str, Any], sc: Any) -> bool:
+    """Fit ``safety.leader_timeout_s`` of ``raw`` to a slow recording; whether it changed.
+
+    A recording at 30 fps has a sample every 33 ms: with the default 20 ms watchdog every
+    gap would put the controller in safe mode (docs/faults.md). Unless the user set it,
+    the timeout becomes :data:`WATCHDOG_PERIODS` median periods when the default is
+    shorter than two. ``sc`` is the scenario built from ``raw``.
+    """
+    safety = raw.setdefault("safety", {})
+    if "leader_timeout_s" in safety or sc.recording is None or len(sc.recording.data.t) < 2:
+        return False
+    period = float(np.median(np.diff(sc.recording.data.t)))
+    if sc.safety.leader_timeout_s >= 2.0 * period:
+        return False
+    safety["leader_timeout_s"] = round(WATCHDOG_PERIODS * period, 6)
+    return True
+
+
 def header(leader: ArmSource, follower: ArmSource) -> str:
     """The comment at the top of the ``scenario.toml`` that ``armsync teleop`` writes."""
     return ("# Written by armsync teleop (the command line is in command.json):\n"

@@ -26,7 +26,7 @@ LINK_EPS = 1e-9
 SEND_T, ARRIVE_T, STAMP, BUSY, SAMPLE = 0, 1, 2, 3, 4
 
 
-def link_dtype(n: int) -> np.dtype:
+def link_dtype(n: int, m: int | None = None) -> np.dtype:
     """Fields of the link record: the safety layer's and the network link's state.
 
     ``last_leader_t``, ``x_link``, ``dls_steps``: the last leader sample time, the last
@@ -36,7 +36,8 @@ def link_dtype(n: int) -> np.dtype:
     counters ``sent``, ``lost``, ``delivered``, ``stale`` (arrived older than the held
     one), ``overrun``; the sums and maxima of the latency and of the received age.
     """
-    return np.dtype([("last_leader_t", "f8"), ("x_link", "f8", (n,)), ("dls_steps", "i8"),
+    m = n if m is None else m  # n: the leader's joints, m: the coordinates
+    return np.dtype([("last_leader_t", "f8"), ("x_link", "f8", (m,)), ("dls_steps", "i8"),
                      ("on", "b1"), ("every", "i8"), ("delay", "f8"), ("jitter", "f8"),
                      ("loss_p", "f8"), ("got", "b1"), ("held_t", "f8"), ("held_q", "f8", (n,)),
                      ("src_t", "f8"), ("sent", "i8"), ("lost", "i8"), ("delivered", "i8"),

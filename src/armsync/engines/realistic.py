@@ -42,20 +42,22 @@ from armsync.engines.state import (
     recorded,
     recording_events,
     sample_times,
-    split_state,
+    split_sizes,
+    state_sizes,
 )
 from armsync.errors import Interrupted
 from armsync.models.base import Array
 from armsync.progress import Ticker
-from armsync.result import SIGNALS, Failure
+from armsync.result import SIGNALS, Failure, row_width, signal_width
 
 __all__ = ["HARDWARE_SIGNALS", "run"]
 
 
 def _records(sc: Scenario, y: Array) -> dict[str, Any]:
     """Every record of the loop, fresh, for ``sc`` starting at ``y``."""
-    st, ss, sf, n = sc.simulation, sc.sensors, sc.safety, sc.leader.n
-    q_m0, _, q_v0, z0, _, _ = split_state(y, n)
+    st, ss, sf = sc.simulation, sc.sensors, sc.safety
+    n, m, n_f = state_sizes(sc)
+    q_m0, _, q_v0, z0, _, _ = split_sizes(y, n, m, n_f)
     fs = ss.rate_hz or st.sample_rate_hz
     source = sc.follower_control.velocity_source
     RS = np.zeros(1, settings_dtype())
@@ -70,32 +72,33 @@ def _records(sc: Scenario, y: Array) -> dict[str, Any]:
     SS["velocity"] = IDEAL if ss.velocity == "ideal" else DIFFERENCE
     SS["filter_hz"] = ss.velocity_filter_hz
     capacity = int(math.ceil(ss.delay_s * fs)) + 3  # samples in flight, with a margin
-    enc = [np.zeros(1, sensor_dtype(n, capacity)) for _ in range(2)]
-    drives = [np.zeros(1, actuator_dtype(n)) for _ in range(2)]
-    for A in drives:
+    enc = [np.zeros(1, sensor_dtype(k, capacity)) for k in (n, n_f)]
+    drives = [np.zeros(1, actuator_dtype(k)) for k in (n, n_f)]
+    for A, k in zip(drives, (n, n_f), strict=True):
         for name, field in (("torque_limit", "limit"), ("torque_rate_limit", "rate")):
-            v = np.broadcast_to(np.asarray(getattr(sc.actuators, name), dtype=float), (n,))
+            v = np.broadcast_to(np.asarray(getattr(sc.actuators, name), dtype=float), (k,))
             A[field] = np.where(v > 0, v, np.inf)
     x_m0 = np.asarray(sc.leader.fk(q_m0), dtype=float)
     omega = bandwidth_of(sc.virtual.L2)
-    ES = (np.zeros(1, estimator_dtype(n)) if source == "virtual-manipulator"
+    ES = (np.zeros(1, estimator_dtype(m)) if source == "virtual-manipulator"
           else new_rn_observer(omega, q_m0) if source == "rodriguez-nijmeijer"
           else new_estimator(source, omega, x_m0))
-    LS = np.zeros(1, link_dtype(n))
+    LS = np.zeros(1, link_dtype(n, m))
     LS["last_leader_t"], LS["x_link"] = math.nan, x_m0
     PF = follower_params(sc)
     return {"PL": leader_params(sc), "PF": PF, "RS": RS,
-            "S": initial_virtual_state(PF, q_v0, z0), "W": new_watchdog(n), "ES": ES, "LS": LS,
+            "S": initial_virtual_state(PF, q_v0, z0), "W": new_watchdog(n, n_f=n_f), "ES": ES,
+            "LS": LS,
             "SS": SS, "Em": enc[0], "Ef": enc[1], "Am": drives[0], "Af": drives[1]}
 
 
 def run(sc: Scenario, signals: dict[str, Array], tick: Ticker | None = None
         ) -> tuple[int, Failure | None, dict[str, Any]]:
     """Run the realistic loop; returns the samples filled, the failure and hardware data."""
-    st, n = sc.simulation, sc.leader.n
+    st = sc.simulation
     grid = sample_times(sc)
     y = initial_state(sc)
-    q_m, dq_m, _, _, q, dq = (b.copy() for b in split_state(y, n))
+    q_m, dq_m, _, _, q, dq = (b.copy() for b in split_sizes(y, *state_sizes(sc)))
     R = _records(sc, y)
     step = float(R["SS"][0]["step"])
     q_m0, q0 = quantize(q_m, step), quantize(q, step)  # the readings before any arrives
@@ -108,7 +111,7 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker | None = None
                                            q_m0)
     for name, value in fields.items():
         R["LS"][name] = value
-    rows = np.full((grid.size, len(SIGNALS) + len(HARDWARE_SIGNALS), n), np.nan)
+    rows = np.full((grid.size, len(SIGNALS) + len(HARDWARE_SIGNALS), row_width(sc)), np.nan)
     cond = np.full(grid.size, np.nan)
     backend = resolve_backend(sc, st.backend)
     order = ("PL", "PF", "RS", "S", "W", "ES", "LS", "SS", "Em", "Ef", "Am", "Af")
@@ -133,11 +136,11 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker | None = None
                                              q_m0, q0, nan_times, gaps, rows, cond,
                                              tick or Ticker(None, st.t_end))
     except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: the samples recorded are kept
-        _to_signals(rows, cond, signals)
+        _to_signals(sc, rows, cond, signals)
         if not sc.link.ideal:
             signals["link_age_s"] = R["LD"][:, 2:3]
         raise Interrupted(exc, recorded(rows)) from None
-    _to_signals(rows, cond, signals)
+    _to_signals(sc, rows, cond, signals)
     if not sc.link.ideal:
         signals["link_age_s"] = R["LD"][:, 2:3]
     hardware = _hardware(R, filled, cond)
@@ -146,9 +149,10 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker | None = None
     return filled, failure, hardware
 
 
-def _to_signals(rows: Array, cond: Array, signals: dict[str, Array]) -> None:
-    for i, name in enumerate((*SIGNALS, *HARDWARE_SIGNALS)):
-        signals[name] = rows[:, i, :]
+def _to_signals(sc: Scenario, rows: Array, cond: Array, signals: dict[str, Array]) -> None:
+    for i, name in enumerate((*SIGNALS, *HARDWARE_SIGNALS)):  # each its own width
+        signals[name] = rows[:, i, :signal_width(name.removesuffix("_meas")
+                                                 .removesuffix("_cmd"), sc)]
     signals["cond_J"] = cond[:, None]
 
 
@@ -181,7 +185,7 @@ def _python_driven(sc: Scenario, backend: str, grid: Array, rng: Any, R: dict[st
     """The loop with plant objects (MuJoCo, or any ODE plant) stepped from Python."""
     from armsync.plants import PlantInstability
 
-    n = sc.leader.n
+    n, _, n_f = state_sizes(sc)
     plants = _plants(sc, q_m, dq_m, q, dq)
     if backend == "numba":
         from armsync.fast import planar2
@@ -197,8 +201,8 @@ def _python_driven(sc: Scenario, backend: str, grid: Array, rng: Any, R: dict[st
         real = python_realistic(backend)
         period, sample = real.tick, real.sample_both
     SS, Em, Ef = recs[7], recs[8], recs[9]
-    D = np.zeros((10, n))
-    held = [np.zeros(n), np.zeros(n)]
+    D = np.zeros((10, n_f))
+    held = [np.zeros(n), np.zeros(n_f)]
     over = int(R["RS"][0]["over"])
     pm, pf = plants
     rec, arrived = R["rec"], R["arrived"]

@@ -104,16 +104,16 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
         (:func:`armsync.engines.link.link_arrays`); with ``LS["on"]`` the follower side
         gets the leader's sample through :func:`~armsync.engines.link.link_step`.
         """
-        n = len(q_m0)
+        n, n_f = len(q_m0), len(q0)  # the leader's and the follower's joints (n != m: any)
         recorded = rec.shape[1] > 0
         t = times[k]
         code = check_block(q_m, dq_m, singularity(c_m, q_m), RS["thr"], RS["bound"])
         if code != 0:
-            return code, 0, 0.0, np.zeros(n), np.zeros(n)
+            return code, 0, 0.0, np.zeros(n), np.zeros(n_f)
         code = check_block(q, dq, singularity(c, q), RS["thr"], RS["bound"])
         if code != 0:
-            return code, 2, 0.0, np.zeros(n), np.zeros(n)
-        zero = np.zeros(n)
+            return code, 2, 0.0, np.zeros(n), np.zeros(n_f)
+        zero, zero_f = np.zeros(n), np.zeros(n_f)
         has_m, has_f = (False if recorded else sensor_read(Em, SS, t)), sensor_read(Ef, SS, t)
         qm_meas = Em["latest_q"].copy() if has_m else q_m0.copy()  # before the first: at rest
         dqm_meas = Em["latest_dq"].copy() if has_m else zero.copy()
@@ -121,7 +121,7 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
             qm_meas = rec[0, k].copy()
             put(dqm_meas, dq_m)
         qf_meas = Ef["latest_q"].copy() if has_f else q0.copy()
-        dqf_meas = Ef["latest_dq"].copy() if has_f else zero.copy()
+        dqf_meas = Ef["latest_dq"].copy() if has_f else zero_f.copy()
         t_u = t + rng.uniform(0.0, RS["jitter"]) if RS["jitter"] > 0.0 else t
         tau_m_cmd = np.full(n, np.nan)  # a recorded leader: no tracker, no torque
         if recorded:
@@ -160,7 +160,7 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
             else:
                 x_ref, v_ref, a_ref = estimator_update(ES, t_u, LS["x_link"].copy(), dx_m)
             tau_ref, e, s = reference_side(PF, c, qf_meas, dqf_meas, x_ref, v_ref, a_ref)
-            tau_cmd = zero.copy()
+            tau_cmd = zero_f.copy()
             put(tau_cmd, tau_ref)
             put(D[2], x_ref)
             put(D[3], v_ref)
@@ -172,7 +172,7 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
             code, _ = command(PF, S, W, t_u, c_m, c, link, present, qf_meas, dqf_meas, dx_m,
                               RS["timeout"], RS["damping"], D)
             if code == NON_FINITE:
-                return NON_FINITE_COMMAND, 2, 0.0, zero, zero
+                return NON_FINITE_COMMAND, 2, 0.0, zero, zero_f
             tau_cmd = D[0].copy()
         sv = singular_values(kinematics(c, qf_meas)[1])
         cond[0] = sv[0] / sv[-1] if sv[-1] > 0 else np.inf
@@ -182,7 +182,7 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
             code = check_block(S["q_v"], S["z"], singularity(c_m, S["q_v"]), RS["thr"],
                                RS["bound"])
             if code != 0:
-                return code, 1, 0.0, zero, zero
+                return code, 1, 0.0, zero, zero_f
         h = times[k + 1] - t if k < len(times) - 1 else RS["dt"]
         tau_m = tau_m_cmd.copy() if recorded else actuate(Am, tau_m_cmd, h)
         tau = actuate(Af, tau_cmd, h)
@@ -218,10 +218,10 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
         plant is integrated.
         """
         recorded = rec.shape[1] > 0
-        n = len(q_m0)
-        D = np.zeros((10, n))
+        n, n_f = len(q_m0), len(q0)
+        D = np.zeros((10, n_f))
         held_m: Array = np.zeros(n)
-        held: Array = np.zeros(n)
+        held: Array = np.zeros(n_f)
         N, substeps, over = len(times), RS["substeps"], RS["over"]
         sample_both(rng, SS, Em, Ef, times[0], q_m, dq_m, q, dq)
         for k in range(N):
