@@ -1,7 +1,8 @@
 """Live use (armsync.live): the UDP wire format, the inbox's order, and a real 1 kHz loop.
 
 The loop test runs a sender subprocess (``python -m armsync.live.udp --role sender``) on
-127.0.0.1 and the receiver here, for 1.3 s at 1 kHz. Its bounds are loose on purpose: the
+127.0.0.1 and the receiver here, for 1.3 s at 1 kHz, with the paper scenario and with
+so101-to-ur5 (a recorded leader, n_m != n, MuJoCo). Its bounds are loose on purpose: the
 machine has 2 cores and may be loaded; speed is measured in docs/embedding.md, not here.
 """
 
@@ -21,7 +22,7 @@ import pytest
 import armsync
 from armsync.config import Scenario
 from armsync.live.stats import RECORDS
-from armsync.live.udp import bind_receiver, run_receiver
+from armsync.live.udp import advance, bind_receiver, leader_stream, run_receiver
 from armsync.live.wire import HEADER, SEQ_MOD, Inbox, decode, encode, newer
 
 RATE_HZ = 1000.0
@@ -190,3 +191,99 @@ def test_the_statistics_are_there_and_sane(live: tuple) -> None:
     assert np.all(age >= 0.0)  # stamp and receiver: the same monotonic clock
     assert 0 <= s["stale_ticks"] < s["ticks"] and s["age_mean_ms"] <= s["age_max_ms"]
     assert math.isfinite(s["sync_error_m"]) and s["sync_error_m"] > 0
+
+
+#: so101-to-ur5 (a recorded SO-101 leader, 5 joints, 30 fps; a 6-joint UR5 in MuJoCo, tool
+#: position mapped by [mapping]): 1 s streamed by the hold at 1 kHz, the loop 0.3 s longer.
+SO101_SENT = 1000
+#: The recording's stamps are float32-rounded seconds; a stamp within this of a tick has passed.
+STAMP_TOL = 1e-9
+#: |x - x_m| at the last sample [m]: about 0.02-0.04 live and in armsync.simulate; the
+#: mapping's offset alone is 0.47 m, so an unmapped leader would fail this.
+SYNC_MAX_M = 0.1
+
+
+@pytest.fixture(scope="module")
+def so101() -> tuple:
+    sc = armsync.load_scenario("so101-to-ur5")
+    with bind_receiver("127.0.0.1", 0) as sock:
+        cmd = [sys.executable, "-m", "armsync.live.udp", "--role", "sender", "--port",
+               str(sock.getsockname()[1]), "--scenario", "so101-to-ur5", "--rate",
+               str(RATE_HZ), "--duration", str(SO101_SENT / RATE_HZ)]
+        senders: list[subprocess.Popen[str]] = []
+        try:
+            run = run_receiver(sock, sc, duration_s=SO101_SENT / RATE_HZ + TAIL_S,
+                               rate_hz=RATE_HZ, backend="numpy", wait_s=60.0,
+                               on_ready=lambda: senders.append(subprocess.Popen(
+                                   cmd, stdout=subprocess.PIPE, text=True)))
+        finally:
+            out = [p.communicate(timeout=60.0)[0] for p in senders]
+    assert senders[0].returncode == 0 and f"sent {SO101_SENT} samples" in out[0], out
+    return sc, run
+
+
+def test_a_recorded_leader_streams_held_over_udp_to_a_mujoco_follower_of_other_size(
+        so101: tuple) -> None:
+    sc, run = so101
+    s, r = run.stats, run.records
+    n_m, n = 5, 6  # SO-101 without its gripper; UR5
+    assert (sc.leader.n, sc.follower.n) == (n_m, n)
+    assert r["q_m"].shape[1] == n_m and r["q"].shape[1] == r["dq"].shape[1] == n
+    assert r["tau"].shape[1] == n and np.all(np.isfinite(r["tau"]))
+    # the datagrams: the recording held at k / 1 kHz (the latest stamp passed), bit for bit
+    data = sc.recording.data
+    held = np.array([np.flatnonzero(data.t <= k / RATE_HZ + STAMP_TOL)[-1]
+                     for k in range(SO101_SENT)])
+    assert held[0] == 0 and held[-1] == 29  # 1 s of a 30 fps recording
+    assert s["received_fraction"] > MIN_RECEIVED and s["received"] <= SO101_SENT
+    assert s["bad"] == 0 and 0 <= s["lost"] <= SO101_SENT - s["received"]
+    used = r["seq"] >= 0
+    seq = r["seq"][used]
+    assert seq[0] < FIRST_SEQ and seq[-1] < SO101_SENT and np.all(np.diff(seq) > 0)
+    assert np.array_equal(_bits(r["q_m"][used]), _bits(data.q[held[seq]]))
+    # the follower is the scenario's plant at the simulator's start: IK of initial.x, at rest
+    q0 = sc.follower.inverse_kinematics(np.asarray(sc.initial.x))
+    np.testing.assert_allclose(r["q"][0], q0, rtol=0, atol=1e-12)
+    assert np.all(r["dq"][0] == 0.0) and np.all(np.isfinite(r["q"]))
+    # the sync error: against the MAPPED leader, in the follower's position coordinates
+    last = np.flatnonzero(used)[-1]
+    x = sc.follower.fk(r["q"][last])
+    x_m = sc.leader.fk(r["q_m"][last])
+    wm = sc.workspace_map
+    assert s["sync_error_m"] == pytest.approx(np.linalg.norm(x - (wm.A @ x_m + wm.o)),
+                                              rel=1e-12)
+    assert 0 < s["sync_error_m"] < SYNC_MAX_M < np.linalg.norm(x - x_m)
+    # streamed at 1 kHz, the 30 fps recording has no gap: safe mode only after the stream
+    assert [e["event"] for e in run.events] == ["safe-mode"], run.events
+    assert s["safe_mode_after_last_ms"] >= 0.0, (run.events, s)
+
+
+def test_a_recording_streams_at_its_own_stamps_if_asked(so101: tuple) -> None:
+    sc, _ = so101
+    data = sc.recording.data
+    times, rows = leader_stream(sc, None, 1.0)
+    assert len(times) == 30 and np.array_equal(times, data.t[:30] - data.t[0])
+    assert np.array_equal(_bits(rows), _bits(data.q[:30]))
+    with pytest.raises(ValueError, match="needs a scenario with a recorded leader"):
+        leader_stream(np.zeros((3, 2)), None, 1.0)
+
+
+def test_a_mujoco_follower_keeps_to_the_wall_clock_over_short_and_long_periods(
+        so101: tuple) -> None:
+    from armsync.plants import MujocoPlant, make_plant
+
+    sc, _ = so101
+    hw = sc.plant
+    q0 = sc.follower.inverse_kinematics(np.asarray(sc.initial.x))
+    plant = make_plant(sc.follower, q0, np.zeros(sc.follower.n), backend=hw.backend,
+                       timestep=hw.timestep, integrator=hw.integrator,
+                       substeps=sc.simulation.plant_substeps, name="follower")
+    assert isinstance(plant, MujocoPlant)
+    tau = sc.follower.gravity(q0)
+    wall = t_plant = 0.0
+    # catch-up ticks after a stall (0.2 ms), the stall itself, and a slow loop
+    for period in [0.2e-3] * 5 + [4.3e-3] + [0.7e-3] * 7 + [1e-3] * 3:
+        wall += period
+        t_plant += advance(plant, tau, wall - t_plant, 1.0 / RATE_HZ, hw.timestep)
+        assert wall - hw.timestep < plant.data.time <= wall + 1e-12, (wall, plant.data.time)
+    assert plant.data.time == pytest.approx(t_plant, abs=1e-12)

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from armsync.config import Scenario
-from armsync.models.base import Array
+from armsync.models.base import Array, coordinate_groups
 
 #: The per-tick records, by name: shape ``(ticks,)`` or ``(ticks, joints)``.
 RECORDS = {
@@ -48,8 +48,9 @@ class LiveRun:
     first to the last new sample); ``age_{mean,p99,max}_ms`` over the same ticks;
     ``last_sample_s``; ``leader_samples_missed`` (the controller's count); ``safe_mode_s``
     (when the watchdog entered safe mode) and ``safe_mode_after_last_ms``; and
-    ``sync_error_m``, ``|x - x_m|`` (``x_m`` mapped into the follower's space) at the tick
-    of the last new sample.
+    ``sync_error_m``, ``|x - x_m|`` over the position coordinates (``x_m`` mapped into
+    the follower's space by ``[mapping]``, as the metrics' sync error) at the tick of the
+    last new sample.
     """
 
     records: dict[str, Array]
@@ -86,10 +87,11 @@ def summarize(scenario: Scenario, ctrl: Any, inbox: Any, records: dict[str, Arra
     safe = ctrl.safe_mode_since
     t_last = float(r["t"][last]) if new.size else math.nan
     sync = math.nan
-    if new.size:
+    if new.size:  # as the metrics' sync error: the position rows, x_m mapped
+        pos = coordinate_groups(scenario.leader)[0][1]
         x = scenario.follower.fk(r["q"][last])
         x_m = scenario.workspace_map.apply(scenario.leader.fk(r["q_m"][last]))
-        sync = float(np.linalg.norm(x - x_m))
+        sync = float(np.linalg.norm((x - x_m)[pos]))
     span = max(inbox.span, 1)
     stats: dict[str, float] = {
         "rate_hz": float(rate_hz), "ticks": float(len(r["t"])), "late_ticks": float(late),
