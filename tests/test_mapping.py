@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -157,3 +158,19 @@ def test_bad_mapping_tables_are_exit_2_naming_the_field(
 def test_a_mapped_path_outside_the_follower_is_refused() -> None:
     with pytest.raises(ScenarioError, match="follower arm's workspace"):
         _with("paper", mapping={"scale": 5.0})
+
+
+@pytest.mark.parametrize("source", ["dirty-derivative", "high-gain-observer"])
+def test_other_velocity_sources_take_the_mapping(doubled: Scenario, source: str) -> None:
+    """The estimators' reference is mapped as the virtual manipulator's (one map_reference)."""
+    fc = dataclasses.replace(doubled.follower_control, velocity_source=source)
+    sc = dataclasses.replace(doubled, follower_control=fc,
+                             simulation=dataclasses.replace(doubled.simulation, t_end=3.0))
+    r = simulate(sc)
+    assert r.status == "ok"
+    # the law's e is x minus the MAPPED estimate (x_v records the estimate, leader space)
+    view = follower_view(r)
+    assert np.max(np.abs(np.linalg.norm(r["e"], axis=1) - error_norm(view, "x", "x_v"))) < 1e-12
+    assert np.max(np.abs(error_norm(view, "x", "x_v") - error_norm(r, "x", "x_v"))) > 0.3
+    sync = error_norm(view, "x", "x_m")
+    assert sync[-1] < 0.85 * sync[0]  # and it closes on the mapped leader (Lambda = 0.1)

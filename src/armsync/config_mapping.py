@@ -169,10 +169,6 @@ def resolve_map(sc: Any) -> ResolvedMap:
                              f"(the orientation coordinates are {list(names[d:])})")
         o[groups[1][1].start] = yaw
     identity = bool(np.array_equal(A, np.eye(n)) and not np.any(o))
-    if not identity and sc.follower_control.velocity_source != "virtual-manipulator":
-        raise ValueError("mapping: is applied to the virtual manipulator's reference; "
-                         "follower_control.velocity_source "
-                         f"{sc.follower_control.velocity_source!r} does not take it yet")
     for arr in (A, o):
         arr.setflags(write=False)
     return ResolvedMap(A, o, identity, tuple(map(float, scale)), tuple(map(float, offset)),

@@ -35,7 +35,7 @@ References
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
@@ -43,7 +43,7 @@ from numba.extending import register_jitable
 from armsync.config import FollowerGains, VirtualGains
 from armsync.linalg import add, mm, mv, scale, sub
 from armsync.models.base import ArmModel, Array
-from armsync.opspace import joint_torque, opspace_terms
+from armsync.opspace import is_square, joint_torque, nullspace_torque, opspace_terms
 
 #: Codes of the follower laws inside compiled code (``FollowerControl.law`` names them).
 PAPER, VIRTUAL_FF, ORACLE_FF, ADAPTIVE = 0, 1, 2, 3
@@ -113,6 +113,20 @@ def posture_torque(q: Array, dq: Array, g: Array, posture: Array, K: float, D: f
     ``g`` completes the gravity compensation: (28) holds ``J^T Jbar^T g`` of it.
     """
     return sub(sub(g, scale(K, sub(q, posture))), scale(D, dq))
+
+
+@register_jitable
+def with_posture(P: Any, tau: Array, J: Array, J_inv: Array, q: Array, dq: Array, g: Array
+                 ) -> Array:
+    """``tau`` plus a redundant follower's posture in its null space (pure, compiled).
+
+    ``(I - J^T Jbar^T) tau_0`` of :func:`posture_torque` with the record's gains when
+    ``J`` is wide (``n > m``); ``tau`` itself otherwise. ``J_inv`` is ``Jbar``.
+    """
+    if is_square(J):
+        return tau
+    return add(tau, nullspace_torque(J, J_inv, posture_torque(q, dq, g, P["posture"],
+                                                              P["ns_K"], P["ns_D"])))
 
 
 @register_jitable

@@ -25,15 +25,15 @@ from armsync.control.follower import (
     ADAPTIVE,
     clamp_to_reach,
     follower_law,
-    posture_torque,
     reference_acceleration,
+    with_posture,
 )
 from armsync.control.mapping import map_reference
 from armsync.control.safety import all_finite, safe_state, safe_stop_torque, watchdog
 from armsync.control.virtual import virtual_euler, virtual_law, virtual_posture
 from armsync.linalg import add, fresh, mv, put, scale
 from armsync.models.base import Array, arm_regressor
-from armsync.opspace import is_square, joint_torque, nullspace_torque, opspace_from_joint
+from armsync.opspace import is_square, joint_torque, opspace_from_joint
 
 #: Codes of ``command``: the laws ran, the safe stop ran, the laws' torque is not finite.
 LAW_RAN, SAFE_STOP, NON_FINITE = 0, 1, 2
@@ -152,9 +152,7 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
             dq_r, ddq_r = joint_reference(J_inv, dJ, dy_v, ddy_v)
             Y, known = regressor(c, q, dq, dq_r, ddq_r)
             tau, dtheta = adaptive_law(P, Y, known, theta, J, J_inv, s, e)
-        if not is_square(J):  # a redundant follower: its posture, in the null space only
-            tau = add(tau, nullspace_torque(J, J_inv, posture_torque(
-                q, dq, g, P["posture"], P["ns_K"], P["ns_D"])))
+        tau = with_posture(P, tau, J, J_inv, q, dq, g)  # a redundant follower's null space
         return tau, dq_v, dz, x_m, x_v, dx_v, e_v, x, dx, e, s, dtheta
 
     @register_jitable
