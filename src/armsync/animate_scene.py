@@ -20,6 +20,7 @@ from matplotlib.lines import Line2D
 from PIL import Image
 
 from armsync import palette
+from armsync.animate_freeze import arm_axes, freeze_figure
 from armsync.config import Scenario
 from armsync.errors import InputError
 from armsync.models.base import ArmModel, Array, coordinate_groups
@@ -266,20 +267,6 @@ class _Canvas(FigureCanvasAgg):
         """Do nothing: every frame is drawn by the writer's ``savefig``."""
 
 
-class _Background(Artist):
-    """Pixels saved from an Agg canvas, put back as they were (below everything else)."""
-
-    def __init__(self, region: Any) -> None:
-        super().__init__()
-        self.region = region
-        self.set_zorder(-1.0)
-
-    def draw(self, renderer: Any) -> None:
-        """Copy the saved pixels into the renderer's buffer."""
-        if self.get_visible():
-            renderer.restore_region(self.region)
-
-
 class _Scene:
     """The figure with its artists, updated in place for each frame.
 
@@ -295,20 +282,8 @@ class _Scene:
         fig = Figure(figsize=FIGSIZE_IN, dpi=DPI)
         _Canvas(fig)
         rect = (0.13, 0.1, 0.59, 0.82) if dim == 2 else (0.0, 0.03, 0.74, 0.9)
-        ax: Any = fig.add_axes(rect, projection="3d" if dim == 3 else None)
         lo, hi = _limits(tracks)
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        if dim == 3:
-            ax.set_zlim(lo[2], hi[2])
-            ax.set_zlabel("z [m]")
-            ax.set_box_aspect(tuple(hi - lo))
-            ax.view_init(elev=25.0, azim=-60.0)
-        else:
-            ax.set_aspect("equal")
-            ax.grid(True, alpha=0.3)
+        ax = arm_axes(fig, rect, dim, lo, hi)
         self.ax = ax
         self.tool_len = TOOL_AXIS_FRACTION * float(np.max(hi - lo))
         path = _line(ax, dim, _every(tracks.path, PATH_MAX_POINTS), color=PATH_COLOR, lw=0.8,
@@ -349,21 +324,9 @@ class _Scene:
 
     def freeze(self) -> None:
         """Draw the parts that do not move once; show them as an image from then on."""
-        if self.frozen:
-            return
-        for a in self.artists:
-            a.set_visible(False)
-        canvas = self.fig.canvas
-        canvas.draw()
-        background = _Background(canvas.copy_from_bbox(self.fig.bbox))  # type: ignore[attr-defined]
-        for a in self.artists:
-            a.set_visible(True)
-        for a in self.static:
-            a.set_visible(False)
-        self.ax.set_axis_off()
-        self.ax.patch.set_visible(False)
-        self.fig.add_artist(background)
-        self.frozen = True
+        if not self.frozen:
+            freeze_figure(self.fig, self.artists, self.static, [self.ax])
+            self.frozen = True
 
     def _axis_points(self, arm: _ArmTrack, i: int) -> Array:
         assert arm.tool_axes is not None

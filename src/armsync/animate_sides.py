@@ -27,6 +27,7 @@ from matplotlib.artist import Artist
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from armsync.animate_freeze import arm_axes, freeze_figure
 from armsync.animate_scene import (
     DPI,
     LEADER_COLOR,
@@ -37,7 +38,6 @@ from armsync.animate_scene import (
     TRAIL_VIDEO_S,
     VIRTUAL_COLOR,
     _ArmTrack,
-    _Background,
     _Canvas,
     _every,
     _interp,
@@ -126,20 +126,8 @@ class SideScene(_Scene):
         self.axes: list[Any] = []
         self.tool_lens: list[float] = []
         for rect, cloud in zip(rects, (lead_cloud, foll_cloud), strict=True):
-            ax: Any = fig.add_axes(rect, projection="3d" if dim == 3 else None)
             lo, hi = box(cloud, dim)
-            ax.set_xlim(lo[0], hi[0])
-            ax.set_ylim(lo[1], hi[1])
-            ax.set_xlabel("x [m]")
-            ax.set_ylabel("y [m]")
-            if dim == 3:
-                ax.set_zlim(lo[2], hi[2])
-                ax.set_zlabel("z [m]")
-                ax.set_box_aspect(tuple(hi - lo))
-                ax.view_init(elev=25.0, azim=-60.0)
-            else:
-                ax.set_aspect("equal")
-                ax.grid(True, alpha=0.3)
+            ax = arm_axes(fig, rect, dim, lo, hi)
             self.axes.append(ax)
             self.tool_lens.append(TOOL_AXIS_FRACTION * float(np.max(hi - lo)))
         left, right = self.axes
@@ -209,22 +197,9 @@ class SideScene(_Scene):
 
     def freeze(self) -> None:
         """Draw the parts that do not move once; show them as an image from then on."""
-        if self.frozen:
-            return
-        for a in self.artists:
-            a.set_visible(False)
-        canvas = self.fig.canvas
-        canvas.draw()
-        background = _Background(canvas.copy_from_bbox(self.fig.bbox))  # type: ignore[attr-defined]
-        for a in self.artists:
-            a.set_visible(True)
-        for a in self.static:
-            a.set_visible(False)
-        for ax in self.axes:
-            ax.set_axis_off()
-            ax.patch.set_visible(False)
-        self.fig.add_artist(background)
-        self.frozen = True
+        if not self.frozen:
+            freeze_figure(self.fig, self.artists, self.static, self.axes)
+            self.frozen = True
 
     def update(self, i: int) -> list[Artist]:
         """Move every artist to frame ``i``."""

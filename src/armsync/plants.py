@@ -91,26 +91,20 @@ class OdePlant:
         self._q, self._dq = np.array(q), np.array(dq)
 
 
-class StillArm:
+class StillArm(OdePlant):
     """An arm that is not simulated (a recorded leader): its state stays the initial one.
 
     The realistic loop's encoders still sample it, so the random draws are those of a
-    simulated arm; nothing reads those samples. It has no ``step``: nothing moves it.
+    simulated arm; nothing reads those samples. Its ``step`` refuses: nothing moves it.
     """
 
     def __init__(self, q: Array, dq: Array, name: str) -> None:
         self.name = name
         self._q, self._dq = q.copy(), dq.copy()
 
-    @property
-    def q(self) -> Array:
-        """Joint positions (the initial ones)."""
-        return self._q
-
-    @property
-    def dq(self) -> Array:
-        """Joint velocities (the initial ones)."""
-        return self._dq
+    def step(self, tau: Array, h: float) -> None:
+        """Refused: a recorded leader has no plant."""
+        raise TypeError(f"{self.name}: a recorded leader is not simulated; nothing steps it")
 
 
 def planar2_mjcf(p: Planar2, timestep: float, integrator: str) -> str:
