@@ -8,8 +8,8 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-from collections.abc import Sequence  # noqa: E402
-from typing import Any  # noqa: E402
+from collections.abc import Mapping, Sequence  # noqa: E402
+from typing import Any, NamedTuple  # noqa: E402
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
@@ -18,19 +18,52 @@ from matplotlib.ticker import FuncFormatter, NullFormatter  # noqa: E402
 
 from armsync import palette  # noqa: E402
 from armsync.analysis.lyapunov import LyapunovSeries  # noqa: E402
+from armsync.analysis.metrics import ERROR_PAIRS, follower_view  # noqa: E402
 from armsync.atomic import write_atomic  # noqa: E402
-from armsync.models.base import coordinate_groups  # noqa: E402
+from armsync.models.base import Array, coordinate_groups  # noqa: E402
 from armsync.result import Result  # noqa: E402
 
 #: Legend names of the two components of a planar operational space.
 COMPONENT_NAMES = ("x component", "y component")
 
-#: Rows of Figure 2: (label, position pair, velocity pair).
-FIGURE2_ROWS = (
-    ("x - x_m", ("x", "x_m"), ("dx", "dx_m")),
-    ("x_v - x_m", ("x_v", "x_m"), ("dx_v", "dx_m")),
-    ("x - x_v", ("x", "x_v"), ("dx", "dx_v")),
-)
+#: Rows of Figure 2: (label, position pair, velocity pair), the error pairs of
+#: ``metrics.json`` (:data:`armsync.analysis.metrics.ERROR_PAIRS`) in their order.
+FIGURE2_ROWS = tuple((f"{pos[0]} - {pos[1]}", pos, vel) for pos, vel in ERROR_PAIRS.values())
+
+
+class ErrorRow(NamedTuple):
+    """One error pair as ``metrics.json`` defines it, with the signals it is formed from.
+
+    ``name`` is the metric (``sync``, ``estimate``, ``coordination``); ``label`` the pair
+    (``x - x_m``; ``x - (A x_m + o)`` where ``[mapping]`` is not the identity);
+    ``signals`` the run's (``estimate``) or :func:`~armsync.analysis.metrics.follower_view`;
+    ``pos`` and ``vel`` the signal names of the position and velocity pairs.
+    """
+
+    name: str
+    label: str
+    signals: Mapping[str, Array]
+    pos: tuple[str, str]
+    vel: tuple[str, str]
+
+
+def error_rows(result: Result) -> list[ErrorRow]:
+    """The rows of Figure 2 (:data:`FIGURE2_ROWS`) with the definitions of ``metrics.json``.
+
+    ``sync`` and ``coordination`` compare ``x`` with the leader and the virtual
+    manipulator mapped into the follower's space (:func:`follower_view`, the map of the
+    follower's reference), ``estimate`` stays in the leader's space. Without
+    ``[mapping]`` the view is the recorded signals and the labels are ``x - x_m``, ...
+    """
+    identity = result.scenario.workspace_map.identity
+    view = follower_view(result)
+    rows = []
+    for name, (label, pos, vel) in zip(ERROR_PAIRS, FIGURE2_ROWS, strict=True):
+        mapped = name != "estimate"  # as compute_metrics: x against the mapped leader
+        if mapped and not identity:
+            label = f"{pos[0]} - (A {pos[1]} + o)"
+        rows.append(ErrorRow(name, label, view if mapped else result.signals, pos, vel))
+    return rows
 
 
 def component_names(group: str, part: slice, n: int) -> list[str]:
@@ -47,8 +80,9 @@ def component_names(group: str, part: slice, n: int) -> list[str]:
 def figure2(result: Result) -> Figure:
     """Figure 2 of the paper: total, virtual and coordination errors, every component.
 
-    Columns: positions, then velocities; for arms with an orientation the position and
-    orientation coordinates get separate panels.
+    Rows :func:`error_rows` (as ``metrics.json``: against the mapped leader where the
+    scenario has a ``[mapping]``). Columns: positions, then velocities; for arms with an
+    orientation the position and orientation coordinates get separate panels.
     """
     groups = coordinate_groups(result.scenario.leader)
     n = result["x"].shape[1]
@@ -56,11 +90,11 @@ def figure2(result: Result) -> Figure:
     fig, axes = plt.subplots(3, len(cols), figsize=(5 * len(cols), 8.5), sharex=True,
                              squeeze=False)
     t = result.t
-    for row, (label, pos, vel) in enumerate(FIGURE2_ROWS):
+    for row, (_, label, sig, pos, vel) in enumerate(error_rows(result)):
         for col, ((group, part, unit), prefix) in enumerate(cols):
             ax = axes[row][col]
             pair = pos if not prefix else vel
-            err = (result[pair[0]] - result[pair[1]])[:, part]
+            err = (sig[pair[0]] - sig[pair[1]])[:, part]
             for i, name in enumerate(component_names(group, part, n)):
                 ax.plot(t, err[:, i], lw=1.0, label=name, color=palette.COMPONENTS[i])
             ax.axhline(0.0, color="0.6", lw=0.5)

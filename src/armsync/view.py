@@ -14,9 +14,14 @@ DIR/recording.rrd``). On the timeline ``sim_time`` (simulated seconds):
   ``Transform3D``. The leader and the follower have a trail of their tool point over the
   last :data:`~armsync.animate_scene.TRAIL_VIDEO_S` s (``trail``).
 - ``world/desired_path`` (static) and ``world/desired`` (the point ``x_d(t)``).
+- With a ``[mapping]`` that is not the identity, ``world/follower/mapped_leader`` and
+  ``world/follower/reference``: the points ``A x_m + o`` (what the follower synchronizes
+  with) and ``A x_v + o`` (its reference) in the follower's space, at the view rate.
 - ``plots/position_error/{sync,estimate}``: ``|x - x_m|`` and ``|x_v - x_m|`` over the
-  position coordinates (and ``plots/orientation_error/...`` for pose coordinates), and
-  ``plots/torque/{leader,follower}``: ``tau_m`` and ``tau``, at every sample.
+  position coordinates (and ``plots/orientation_error/...`` for pose coordinates), as
+  ``metrics.json`` defines them (:func:`armsync.plots.error_rows`: with a ``[mapping]``
+  the sync error is ``|x - (A x_m + o)|``), and ``plots/torque/{leader,follower}``:
+  ``tau_m`` (``n_m`` joints) and ``tau`` (``n``), at every sample.
 
 The file is written to a temporary name and renamed when complete (:mod:`armsync.atomic`).
 
@@ -37,9 +42,10 @@ from typing import Any
 import numpy as np
 from matplotlib.colors import to_rgba
 
-from armsync.analysis.metrics import error_norm
+from armsync.analysis.metrics import error_norm, follower_view
 from armsync.animate_scene import (
     FOLLOWER_COLOR,
+    LEADER_COLOR,
     PATH_COLOR,
     PATH_MAX_POINTS,
     TRAIL_VIDEO_S,
@@ -55,6 +61,8 @@ from armsync.animate_scene import (
 from armsync.atomic import render_atomic
 from armsync.errors import InputError
 from armsync.models.base import Array, coordinate_groups
+from armsync.plots import error_rows
+from armsync.result import Result
 from armsync.view_meshes import ArmMeshes, arm_meshes, mesh_archetype, placements
 
 #: The file written into the run directory.
@@ -164,6 +172,15 @@ def write_recording(directory: Path, *, rate_hz: float = DEFAULT_RATE_HZ) -> Rec
     return Recording(path, len(tracks.t), len(t_frames), rate_hz, tuple(notes))
 
 
+def _run(tracks: _Tracks) -> Result:
+    """The run's signals as a :class:`Result`, for :func:`error_rows`, :func:`follower_view`.
+
+    They read only the scenario and the signals; a view reads no ``metrics.json``, so the
+    status and the wall time are not known here.
+    """
+    return Result(tracks.scenario, tracks.t, tracks.signals, "ok", None, math.nan)
+
+
 def _groups(tracks: _Tracks) -> list[tuple[str, slice, str]]:
     return [(f"{name}_error", part, unit)
             for name, part, unit in coordinate_groups(tracks.scenario.leader)]
@@ -220,7 +237,25 @@ def _log(rr: Any, rec: Any, tracks: _Tracks, meshes: dict[str, ArmMeshes | None]
         if arm_mesh is not None and arm_mesh.meshes:
             q_frames = _interp(tracks.t_frames, tracks.t, tracks.signals[signal])
             _log_meshes(rr, rec, f"{base}/links", arm_mesh, q_frames, color, frames)
+    if not tracks.scenario.workspace_map.identity:
+        _log_mapped(rr, rec, tracks, frames, JOINT_RADIUS * extent)
     _log_plots(rr, rec, tracks)
+
+
+def _log_mapped(rr: Any, rec: Any, tracks: _Tracks, frames: list[Any], radius: float) -> None:
+    """``A x_m + o`` and ``A x_v + o`` (:func:`follower_view`) at the frames."""
+    view = follower_view(_run(tracks))
+    part = coordinate_groups(tracks.scenario.follower)[0][1]
+    k = min(part.stop - part.start, 3)
+    for entity, name, color in (("mapped_leader", "x_m", LEADER_COLOR),
+                                ("reference", "x_v", VIRTUAL_COLOR)):
+        pts = np.zeros((len(tracks.t), 3))
+        pts[:, :k] = view[name][:, part][:, :k]
+        base = f"world/follower/{entity}"
+        rec.log(base, rr.Points3D.from_fields(colors=[rgba(color)], radii=[radius]),
+                static=True, strict=True)
+        rec.send_columns(base, indexes=frames, strict=True, columns=rr.Points3D.columns(
+            positions=_interp(tracks.t_frames, tracks.t, pts)))
 
 
 def _log_meshes(rr: Any, rec: Any, base: str, arm: ArmMeshes, q_frames: Array,
@@ -238,14 +273,15 @@ def _log_plots(rr: Any, rec: Any, tracks: _Tracks) -> None:
     """The error norms and the joint torques at every sample."""
     samples = [rr.TimeColumn(TIMELINE, duration=tracks.t)]
     s = tracks.signals
+    colors = {"sync": FOLLOWER_COLOR, "estimate": VIRTUAL_COLOR}
+    rows = [r for r in error_rows(_run(tracks)) if r.name in colors]
     for group, part, _ in _groups(tracks):
-        for name, (a, b), color in (("sync", ("x", "x_m"), FOLLOWER_COLOR),
-                                    ("estimate", ("x_v", "x_m"), VIRTUAL_COLOR)):
+        for name, label, sig, (a, b), _ in rows:
             entity = f"plots/{group}/{name}"
-            rec.log(entity, rr.SeriesLines(colors=[rgba(color)], names=[f"|{a} - {b}|"]),
+            rec.log(entity, rr.SeriesLines(colors=[rgba(colors[name])], names=[f"|{label}|"]),
                     static=True, strict=True)
             rec.send_columns(entity, indexes=samples, strict=True,
-                             columns=rr.Scalars.columns(scalars=error_norm(s, a, b, part)))
+                             columns=rr.Scalars.columns(scalars=error_norm(sig, a, b, part)))
     for arm, signal in (("leader", "tau_m"), ("follower", "tau")):
         tau = s[signal]
         n = tau.shape[1]

@@ -52,6 +52,29 @@ def _short(value: Any) -> Any:
     return value
 
 
+def _mapped(d: OutputDir) -> bool:
+    """Whether the run's ``[mapping]`` is not the identity (its errors are against A x + o)."""
+    return d.result is not None and not d.result.scenario.workspace_map.identity
+
+
+def _sync_label(d: OutputDir) -> str:
+    return "x − (A x_m + o)" if _mapped(d) else "x − x_m"
+
+
+def _pairs_text(d: OutputDir) -> str:
+    """The error pairs of ``metrics.json`` (:mod:`armsync.analysis.metrics`), in words."""
+    if d.result is None or d.result.scenario.workspace_map.identity:
+        return ("sync x − x<sub>m</sub>, estimate x<sub>v</sub> − x<sub>m</sub>, coordination "
+                "x − x<sub>v</sub>")
+    wm = d.result.scenario.workspace_map
+    how = (f"scale {_short(list(wm.scale))}, offset {_short(list(wm.offset))} m, yaw "
+           f"{wm.yaw:.6g} rad")
+    return ("sync x − (A x<sub>m</sub> + o), estimate x<sub>v</sub> − x<sub>m</sub> (in the "
+            "leader's space), coordination x − (A x<sub>v</sub> + o): the leader's "
+            "x<sub>m</sub> and x<sub>v</sub> mapped into the follower's space by "
+            f"<code>[mapping]</code>, y = A x + o ({how})")
+
+
 def _metrics_section(d: OutputDir) -> tuple[str, str, str] | None:
     m = d.metrics
     if m is None:
@@ -62,12 +85,11 @@ def _metrics_section(d: OutputDir) -> tuple[str, str, str] | None:
         for group, vals in err.items():
             rows.append((name, group, vals.get("peak"), vals.get("rms"), vals.get("at_25"),
                          vals.get("at_end")))
-    body = (f"<p>Euclidean norms of the error pairs: sync x − x<sub>m</sub>, estimate "
-            f"x<sub>v</sub> − x<sub>m</sub>, coordination x − x<sub>v</sub>; peak and rms over "
+    body = (f"<p>Euclidean norms of the error pairs: {_pairs_text(d)}; peak and rms over "
             f"[{w0:g}, {w1:g}] s (clipped to the data).</p>"
             + table(("pair", "signal", "peak", "rms", "at 25 s", "at end"), rows))
     settle = m.get("settling_time_s") or {}
-    body += table(("settling of |x − x_m| below", "time [s]"), list(settle.items()))
+    body += table((f"settling of |{_sync_label(d)}| below", "time [s]"), list(settle.items()))
     tau = m.get("max_abs_joint_torque_Nm") or {}
     body += table(("arm", "max |torque| per joint [N m]"),
                   [(arm, _short(v)) for arm, v in tau.items()])
@@ -76,9 +98,10 @@ def _metrics_section(d: OutputDir) -> tuple[str, str, str] | None:
 
 def _figures_section(d: OutputDir) -> tuple[str, str, str] | None:
     figs = []
-    if d.kind in ("run", "theory"):
-        figs = [*figures.error_norms(d.signals), figures.error_components(d.signals),
-                figures.tip_paths(d.signals), figures.torques(d.signals)]
+    if d.kind in ("run", "theory") and d.result is not None:
+        r = d.result
+        figs = [*figures.error_norms(r), figures.error_components(r), figures.tip_paths(r),
+                figures.torques(r)]
     elif d.kind == "comparison" and d.rows:
         figs = [figures.comparison_bars(d.rows, "sync_rms_m", "RMS |x - x_m|", "m"),
                 figures.comparison_bars(d.rows, "torque_tv_Nm_per_s",

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -11,17 +11,15 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
 from armsync import palette
-from armsync.models.base import Array
-from armsync.plots import FIGURE2_ROWS, component_names
+from armsync.analysis.metrics import error_norm, follower_view
+from armsync.models.base import Array, coordinate_groups
+from armsync.plots import component_names, error_rows
+from armsync.result import Result
 
 #: Most points per trace; longer series are strided (the PNG figures keep every sample).
 MAX_POINTS = 6000
 #: Line styles of joints 1, 2, ... of one arm (the arm's colour tells leader and follower).
 JOINT_DASHES = ("solid", "dash", "dot", "dashdot", "longdash", "longdashdot")
-
-#: The error pairs of the paper (Sect. 6), by the metric name.
-PAIRS = (("sync", "x", "x_m", "x - x_m"), ("estimate", "x_v", "x_m", "x_v - x_m"),
-         ("coordination", "x", "x_v", "x - x_v"))
 
 _LOG_BUTTONS = [dict(type="buttons", direction="right", x=1.0, y=1.12, xanchor="right",
                      buttons=[dict(label=scale, method="relayout", args=["yaxis.type", scale])
@@ -30,15 +28,6 @@ _LOG_BUTTONS = [dict(type="buttons", direction="right", x=1.0, y=1.12, xanchor="
 
 def _stride(n: int) -> int:
     return max(1, math.ceil(n / MAX_POINTS))
-
-
-def _groups(signals: dict[str, Array]) -> list[tuple[str, slice, str]]:
-    """Position and, for 3- or 6-coordinate runs, orientation columns of ``x``."""
-    m = signals["x_m"].shape[1]
-    if m == 6:
-        return [("position", slice(0, 3), "m"), ("orientation", slice(3, 6), "rad")]
-    return [("position", slice(0, min(m, 2)), "m")] + (
-        [("orientation", slice(2, 3), "rad")] if m == 3 else [])
 
 
 def _layout(fig: go.Figure, title: str, y_title: str, x_title: str = "t [s]") -> go.Figure:
@@ -50,15 +39,19 @@ def _layout(fig: go.Figure, title: str, y_title: str, x_title: str = "t [s]") ->
     return fig
 
 
-def error_norms(signals: dict[str, Array]) -> list[go.Figure]:
-    """‖x − x_m‖, ‖x_v − x_m‖, ‖x − x_v‖ against time, per coordinate group."""
-    t = signals["t"]
+def error_norms(result: Result) -> list[go.Figure]:
+    """‖x − x_m‖, ‖x_v − x_m‖, ‖x − x_v‖ against time, per coordinate group.
+
+    The pairs of ``metrics.json`` (:func:`armsync.plots.error_rows`): with a ``[mapping]``
+    the sync and coordination errors are against the mapped ``A x_m + o``, ``A x_v + o``.
+    """
+    t = result.t
     k = _stride(t.size)
     figs = []
-    for group, part, unit in _groups(signals):
+    for group, part, unit in coordinate_groups(result.scenario.leader):
         fig = go.Figure()
-        for name, a, b, label in PAIRS:
-            norm = np.linalg.norm(signals[a][:, part] - signals[b][:, part], axis=1)
+        for name, label, sig, (a, b), _ in error_rows(result):
+            norm = error_norm(sig, a, b, part)
             fig.add_trace(go.Scatter(x=t[::k], y=norm[::k], name=f"{name}: |{label}|",
                                      mode="lines", hovertemplate=f"t = %{{x:.3f}} s<br>|{label}| "
                                      f"= %{{y:.4g}} {unit}<extra>{name}</extra>"))
@@ -68,26 +61,27 @@ def error_norms(signals: dict[str, Array]) -> list[go.Figure]:
     return figs
 
 
-def error_components(signals: dict[str, Array]) -> go.Figure:
+def error_components(result: Result) -> go.Figure:
     """The paper's Figure 2: every component of each error pair, positions and velocities.
 
-    Rows as :data:`armsync.plots.FIGURE2_ROWS` (x - x_m, x_v - x_m, x - x_v); columns the
-    positions [m] then the velocities [m/s], per coordinate group (an orientation adds its
-    angles [rad] and rates [rad/s]), as in ``figure2.png``.
+    Rows as :func:`armsync.plots.error_rows` (x - x_m, x_v - x_m, x - x_v; mapped as in
+    ``metrics.json``); columns the positions [m] then the velocities [m/s], per coordinate
+    group (an orientation adds its angles [rad] and rates [rad/s]), as in ``figure2.png``.
     """
-    t = signals["t"]
+    t = result.t
     k = _stride(t.size)
-    n = signals["x_m"].shape[1]
-    groups = _groups(signals)
+    n = result["x"].shape[1]
+    groups = coordinate_groups(result.scenario.leader)
+    rows = error_rows(result)
     cols = [(g, False) for g in groups] + [(g, True) for g in groups]
-    titles = [f"d/dt({label}) [{unit}/s]" if rate else f"{label} [{unit}]"
-              for label, *_ in FIGURE2_ROWS for (_, _, unit), rate in cols]
+    titles = [f"d/dt({r.label}) [{unit}/s]" if rate else f"{r.label} [{unit}]"
+              for r in rows for (_, _, unit), rate in cols]
     fig = make_subplots(rows=3, cols=len(cols), shared_xaxes=True, vertical_spacing=0.07,
                         horizontal_spacing=0.06, subplot_titles=titles)
-    for row, (label, pos, vel) in enumerate(FIGURE2_ROWS, start=1):
+    for row, (_, label, sig, pos, vel) in enumerate(rows, start=1):
         for col, ((group, part, unit), rate) in enumerate(cols, start=1):
             a, b = vel if rate else pos
-            diff = signals[a][:, part] - signals[b][:, part]
+            diff = sig[a][:, part] - sig[b][:, part]
             sym, u = (f"d/dt({label})", f"{unit}/s") if rate else (label, unit)
             for i, comp in enumerate(component_names(group, part, n)):
                 fig.add_trace(go.Scatter(
@@ -105,22 +99,31 @@ def error_components(signals: dict[str, Array]) -> go.Figure:
     return fig
 
 
-def tip_paths(signals: dict[str, Array]) -> go.Figure:
+def tip_paths(result: Result) -> go.Figure:
     """Tips of leader, virtual manipulator and follower, and the desired path.
 
-    The x-y plane; for 3-D positions (6 coordinates) also the x-z plane beside it.
+    The x-y plane; for 3-D positions also the x-z plane beside it. With a ``[mapping]``
+    also the mapped leader ``A x_m + o`` and reference ``A x_v + o``
+    (:func:`~armsync.analysis.metrics.follower_view`), in the follower's space.
     """
-    k = _stride(signals["t"].size)
-    planes = [(0, 1, "x-y")] + ([(0, 2, "x-z")] if signals["x_m"].shape[1] == 6 else [])
+    k = _stride(result.t.size)
+    part = coordinate_groups(result.scenario.leader)[0][1]
+    planes = [(0, 1, "x-y")] + ([(0, 2, "x-z")] if part.stop - part.start == 3 else [])
     fig = make_subplots(rows=1, cols=len(planes), subplot_titles=[p for *_, p in planes])
-    styles = (("x_d", "desired x_d", "dot"), ("x_m", "leader x_m", "solid"),
-              ("x_v", "virtual x_v", "dash"), ("x", "follower x", "solid"))
+    styles: list[tuple[Mapping[str, Array], str, str, str, str, str]] = [
+        (result.signals, name, name, label, dash, palette.ARM_COLORS[name])
+        for name, label, dash in (("x_d", "desired x_d", "dot"), ("x_m", "leader x_m", "solid"),
+                                  ("x_v", "virtual x_v", "dash"), ("x", "follower x", "solid"))]
+    if not result.scenario.workspace_map.identity:
+        view = follower_view(result)
+        styles += [(view, "x_m", "A x_m", "mapped leader A x_m + o", "dashdot", palette.LEADER),
+                   (view, "x_v", "A x_v", "reference A x_v + o", "longdash", palette.VIRTUAL)]
     for col, (a, b, _) in enumerate(planes, start=1):
-        for name, label, dash in styles:
-            pts = signals[name]
+        for sig, name, group, label, dash, color in styles:
+            pts = sig[name]
             fig.add_trace(go.Scatter(
-                x=pts[::k, a], y=pts[::k, b], mode="lines", name=label, legendgroup=name,
-                showlegend=col == 1, line=dict(dash=dash, color=palette.ARM_COLORS[name]),
+                x=pts[::k, a], y=pts[::k, b], mode="lines", name=label, legendgroup=group,
+                showlegend=col == 1, line=dict(dash=dash, color=color),
                 hovertemplate=f"x = %{{x:.4f}} m<br>{'yz'[b - 1]} = %{{y:.4f}} m"
                               f"<extra>{label}</extra>"), row=1, col=col)
         fig.update_xaxes(title_text="x [m]", row=1, col=col)
@@ -132,16 +135,16 @@ def tip_paths(signals: dict[str, Array]) -> go.Figure:
     return fig
 
 
-def torques(signals: dict[str, Array]) -> go.Figure:
-    """Joint torques of leader and follower."""
-    t = signals["t"]
+def torques(result: Result) -> go.Figure:
+    """Joint torques of leader (``n_m`` joints) and follower (``n`` joints)."""
+    t = result.t
     k = _stride(t.size)
     fig = go.Figure()
     for name, arm, color in (("tau_m", "leader", palette.LEADER),
                              ("tau", "follower", palette.FOLLOWER)):
-        for i in range(signals[name].shape[1]):
+        for i in range(result[name].shape[1]):
             fig.add_trace(go.Scatter(
-                x=t[::k], y=signals[name][::k, i], mode="lines", name=f"{arm} joint {i + 1}",
+                x=t[::k], y=result[name][::k, i], mode="lines", name=f"{arm} joint {i + 1}",
                 line=dict(color=color, dash=JOINT_DASHES[i % len(JOINT_DASHES)]),
                 hovertemplate=f"t = %{{x:.3f}} s<br>{name}_{i + 1} = %{{y:.4g}} N m"
                               f"<extra>{arm} joint {i + 1}</extra>"))

@@ -10,8 +10,9 @@ from pathlib import Path
 from typing import Any, Literal
 
 from armsync.errors import InputError
-from armsync.models.base import Array
-from armsync.outputs import read_timeseries, timeseries_file
+from armsync.outputs import timeseries_file
+from armsync.result import Result
+from armsync.result_load import load_result
 
 Kind = Literal["run", "theory", "frontier", "comparison", "sweep-gains", "sweep"]
 
@@ -32,7 +33,8 @@ class OutputDir:
     versions: dict[str, str]
     scenario: dict[str, Any] | None
     metrics: dict[str, Any] | None
-    signals: dict[str, Array] = field(default_factory=dict)
+    result: Result | None = None
+    """The run of a run or theory directory (:func:`armsync.result_load.load_result`)."""
     rows: list[dict[str, Any]] = field(default_factory=list)
     extra: dict[str, Any] = field(default_factory=dict)
     images: list[Path] = field(default_factory=list)
@@ -80,16 +82,15 @@ def load_output_dir(path: Path) -> OutputDir:
     scen = path / "scenario.toml"
     scenario = (_read(scen, lambda p: tomllib.loads(p.read_text("utf-8")), "TOML file")
                 if scen.is_file() else None)
-    signals: dict[str, Array] = {}
+    result: Result | None = None
     rows: list[dict[str, Any]] = []
     extra: dict[str, Any] = {}
     if kind in ("run", "theory"):
-        ts = timeseries_file(path)
-        if ts is None:
+        if timeseries_file(path) is None:
             raise InputError(f"DIR: {path} has metrics.json but no timeseries.csv "
                              "(or timeseries.parquet)")
-        t, signals = _read(ts, read_timeseries, "time-series file")
-        signals["t"] = t
+        # the scenario too: the figures map x_m, x_v as metrics.json does ([mapping])
+        result = _read(path, load_result, "run directory")
         extra["stability"] = _json(path / "stability.json")
     elif kind == "comparison":
         rows = _read(path / "comparison.csv", _csv_rows, "CSV table")
@@ -109,4 +110,4 @@ def load_output_dir(path: Path) -> OutputDir:
         extra["timings"] = _json(path / "timings.json")
     images = sorted(p for p in path.iterdir() if p.suffix in (".png", ".gif"))
     return OutputDir(path, kind, _json(path / "command.json"), _json(path / "versions.json") or {},
-                     scenario, _json(path / "metrics.json"), signals, rows, extra, images)
+                     scenario, _json(path / "metrics.json"), result, rows, extra, images)
