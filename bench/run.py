@@ -29,7 +29,7 @@ import baseline_numpy  # noqa: E402
 import armsync  # noqa: E402
 from armsync.animate import animate, frame_count  # noqa: E402
 from armsync.controller import SyncController  # noqa: E402
-from armsync.engines.state import initial_state, split_state  # noqa: E402
+from armsync.engines.state import initial_state, split_sizes, state_sizes  # noqa: E402
 from armsync.report import build_report  # noqa: E402
 
 STEPS = 20_000
@@ -40,8 +40,8 @@ def step_times(name: str | armsync.Scenario, safety: bool = True) -> tuple[float
     """Median and p99 [us] of ``step()`` (with the safety layer) or of the bare law."""
     sc = armsync.load_scenario(name) if isinstance(name, str) else name
     ctrl = SyncController(sc)
-    q_m, _, _, _, q, _ = split_state(initial_state(sc), sc.leader.n)
-    dq = np.full(sc.leader.n, 0.01)
+    q_m, _, _, _, q, _ = split_sizes(initial_state(sc), *state_sizes(sc))
+    dq = np.full(sc.follower.n, 0.01)
     call = ctrl.step if safety else ctrl.law_step
     for k in range(500):
         call(k * 1e-3, q_m, q, dq)
@@ -183,7 +183,7 @@ def main() -> None:
         cold = float(subprocess.run([sys.executable, "-c", code], env=env, check=True,
                                     capture_output=True, text=True).stdout.strip())
     rows.append(("one-time compile, cold numba cache (two-link kernels)", f"{cold:.2f} s"))
-    for name in ("paper", "ur5-to-ur10"):
+    for name in ("paper", "ur5-to-ur10", "ur5-to-panda", "so101-to-ur5"):  # n != m: numpy
         for safety, what in ((True, "step() with safety layer"), (False, "bare law")):
             med, p99, backend = step_times(name, safety)
             rows.append((f"control step, {name} ({backend}), {what}: median / p99",

@@ -86,8 +86,7 @@ def scene_for(tracks: _Tracks, speed: float) -> _Scene:
 
 def mapped(sc: Scenario, x: Array) -> Array:
     """Positions of ``A x + o`` (rows of operational coordinates ``x``), shape ``(N, 3)``."""
-    m = sc.workspace_map
-    y = np.asarray(x, dtype=float) @ m.A.T + m.o
+    y = sc.workspace_map.apply_rows(x)
     pos = coordinate_groups(sc.follower)[0][1]
     out = np.zeros((len(y), 3))
     k = min(pos.stop - pos.start, 3)

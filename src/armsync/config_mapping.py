@@ -101,8 +101,24 @@ class ResolvedMap:
     yaw: float
 
     def apply(self, x: Array) -> Array:
-        """The mapped point ``A x + o`` (for checks before a run)."""
-        return np.asarray(x, dtype=float) if self.identity else self.A @ x + self.o
+        """The mapped point ``A x + o`` (for checks before a run): :func:`map_series`."""
+        from armsync.control.mapping import map_series  # (control imports config)
+
+        X = np.atleast_2d(np.asarray(x, dtype=float))
+        return map_series(self.record(), X, X)[0].reshape(np.shape(x))
+
+    def apply_rows(self, X: Array) -> Array:
+        """``A x + o`` of each row of ``X`` (:func:`map_series`)."""
+        from armsync.control.mapping import map_series
+
+        X = np.asarray(X, dtype=float)
+        return map_series(self.record(), X, X)[0]
+
+    def record(self) -> np.ndarray:
+        """The map as the parameter record element the laws read (:func:`map_record`)."""
+        from armsync.control.mapping import map_record
+
+        return map_record(self.A, self.o, not self.identity)[0]
 
 
 def reach(arm: ArmModel) -> float:

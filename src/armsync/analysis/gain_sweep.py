@@ -19,6 +19,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from armsync.analysis.metrics import follower_view
 from armsync.analysis.theory import opspace_bounds_on_path
 from armsync.config import FollowerGains, Scenario, VirtualGains
 from armsync.errors import InputError
@@ -61,12 +62,18 @@ def scaled_scenario(sc: Scenario, k: float, rule: Rule) -> Scenario:
                                follower_control=fc)
 
 
-def _sup(result: Result, a: str, b: str) -> float | None:
+def _sup(result: Result, a: str, b: str, mapped: bool = False) -> float | None:
+    """The largest ``|a - b|`` over :data:`BOUND_WINDOW`; ``mapped``: against the mapped leader.
+
+    ``mapped`` compares the follower with ``A x + o`` of the leader's signals
+    (:func:`armsync.analysis.metrics.follower_view`), as the metrics do.
+    """
     t = result.t
     w = (t >= BOUND_WINDOW[0] - 1e-9) & (t <= BOUND_WINDOW[1] + 1e-9)
     if not np.any(w):
         return None
-    return float(np.max(np.linalg.norm(result[a][w] - result[b][w], axis=1)))
+    src = follower_view(result) if mapped else result
+    return float(np.max(np.linalg.norm(src[a][w] - src[b][w], axis=1)))
 
 
 def sweep_row(result: Result, k: float, rule: Rule) -> dict[str, Any]:
@@ -75,8 +82,8 @@ def sweep_row(result: Result, k: float, rule: Rule) -> dict[str, Any]:
     return {
         "k": k, "kp_kd_rule": rule,
         "bound_estimate_m": _sup(result, "x_v", "x_m"),
-        "bound_sync_m": _sup(result, "x", "x_m"),
-        "bound_coordination_m": _sup(result, "x", "x_v"),
+        "bound_sync_m": _sup(result, "x", "x_m", mapped=True),
+        "bound_coordination_m": _sup(result, "x", "x_v", mapped=True),
         "bound_estimate_velocity_mps": _sup(result, "dx_v", "dx_m"),
         "status": result.status,
         "failure_t_s": result.failure.t_s if result.failure else None,
