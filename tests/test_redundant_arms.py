@@ -109,12 +109,43 @@ def test_so101_recorded_leader_drives_the_ur5() -> None:
     est = np.linalg.norm(r["x_v"] - r["x_m"], axis=1)
     assert est[-1] < 0.05  # the estimate follows a leader moving at up to ~0.5 m/s
     assert np.all(np.isfinite(r["q_v"])) and r["q_v"].shape[1] == 5
-    # the virtual manipulator's configuration comes to the leader's (its null-space term)
+    # the copy starts on the leader's configuration (IK from q_m(0)) and stays near it
     gap = np.linalg.norm(r["q_v"] - r["q_m"], axis=1)
-    assert gap[0] > 0.5 and np.max(gap[r.t > 2.0]) < 0.3 and gap[-1] < 0.25 * gap[0]
+    assert gap[0] < 1e-3 and np.max(gap) < 0.4
+
+
+def test_the_task_space_closed_loop_of_a_redundant_follower_is_the_papers(
+        panda: PinocchioArm) -> None:
+    """With the null-space coupling added: M_x (ddx - ddy') + (C_x + F_x + K_d) s + K_p e = 0."""
+    from armsync.control.follower import with_posture
+    from armsync.control.params import follower_params
+    from armsync.control.sync import sync_law
+
+    sc = armsync.load_scenario("ur5-to-panda")
+    P = follower_params(sc)[0]
+    arm = sc.follower
+    q = arm.inverse_kinematics(np.asarray(sc.initial.x)) + RNG.normal(scale=0.05, size=7)
+    dq = RNG.normal(scale=0.5, size=7)  # with a null-space velocity
+    q_v = sc.leader.inverse_kinematics(np.asarray(sc.initial.x_v))
+    x_m, x_v, J_v = sc.leader.fk(q_v) + 0.01, sc.leader.fk(q_v), sc.leader.jacobian(q_v)
+    x, J, dJ, M, C, F, g = arm.terms(q, dq)
+    M_x, C_x, F_x, g_x, J_bar = opspace_from_joint(M, C, F, g, J, dJ)
+    z = np.full(6, 0.01)
+    tau, _, _, _, _, e, s, _, ddy = sync_law(P, q_v, z, x_m, x_v, J_v, x, J @ dq, J, M_x, C_x,
+                                             F_x, g_x, np.zeros(6))
+    tau = with_posture(P, tau, J, J_bar, dJ, M_x, C, F, q, dq, g)
+    ddq = joint_acceleration(arm, q, dq, tau)
+    ddx = J @ ddq + dJ @ dq
+    resid = M_x @ (ddx - ddy) + (C_x + F_x) @ s + P["K_d"] @ s + P["K_p"] @ e
+    assert np.linalg.norm(resid) < 1e-8 * np.linalg.norm(tau)
+    v_N = dq - J_bar @ (J @ dq)
+    assert np.linalg.norm(v_N) > 0.1  # the case the coupling term is for
 
 
 @pytest.mark.parametrize(("text", "field"), [
+    ('[follower_control]\nlaw = "adaptive"\n[simulation]\nmode = "sampled"\n',
+     "follower_control.law: 'adaptive' covers followers"),
+    ('[safety]\ndls_threshold = 0.01\n', "safety.dls_threshold"),
     ('[simulation]\nmode = "continuous"\n', "simulation.mode: arms with 6 and 7 joints"),
     ('[simulation]\nbackend = "fused"\n', "simulation.backend"),
     ('[follower]\ncoordinates = "position"\n', "follower.coordinates: 3 operational"),
@@ -168,3 +199,16 @@ def test_teleop_runs_an_so101_lerobot_dataset_not_in_the_repository(
     assert main([*argv[:-3], "--out", str(tmp_path / "bad"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "so101: row 8, column 'shoulder_pan': 6.98132 rad" in err, err
+
+
+def test_a_map_needs_x_y_positions_and_the_rn_observer_a_square_leader(tmp_path: Path) -> None:
+    path = tmp_path / "s.toml"
+    base = 'base = "so101-to-ur5"\n'
+    path.write_text(base + '[follower_control]\nvelocity_source = "rodriguez-nijmeijer"\n')
+    with pytest.raises(ValueError, match="velocity_source: 'rodriguez-nijmeijer' needs a leader"):
+        armsync.load_scenario(path)
+    xz = '[leader]\ncoordinates = ["x", "z"]\n[follower]\ncoordinates = ["x", "z"]\n'
+    path.write_text(base + xz + "[initial]\nx_v = [0.2776, -0.0215]\nx = [0.45, 0.40]\n"
+                    "[mapping]\nscale = 1.0\n")
+    with pytest.raises(ValueError, match=r"mapping: scales and rotates the positions x, y"):
+        armsync.load_scenario(path)

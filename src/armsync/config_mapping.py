@@ -141,6 +141,17 @@ def resolve_map(sc: Any) -> ResolvedMap:
     groups = coordinate_groups(sc.leader)
     if [(g, p) for g, p, _ in groups] != [(g, p) for g, p, _ in coordinate_groups(sc.follower)]:
         raise ValueError("mapping: leader and follower have different operational coordinates")
+    coords = getattr(sc.leader, "coordinates", "planar-xy")
+    names = components(coords) if coords not in ("planar-xy", "planar-xyphi") else ("x", "y")
+    if groups[0][0] != "position" or tuple(names[:groups[0][1].stop]) not in (
+            ("x", "y"), ("x", "y", "z")):  # no x, y (, z) positions to scale and rotate
+        if table.scale is None and table.offset is None and not np.any(table.rotation) \
+                and table.default == "identity":
+            eye = np.eye(n)
+            eye.setflags(write=False)
+            return ResolvedMap(eye, np.zeros(n), True, (), (), 0.0)
+        raise ValueError(f"mapping: scales and rotates the positions x, y (and z); the "
+                         f"coordinates {list(names)} do not have them")
     pos = groups[0][1]
     d = pos.stop - pos.start
     yaw, pitch, roll = table.rotation  # type: ignore[misc]

@@ -108,7 +108,31 @@ def check_dimensions(sc: Any) -> None:
             if np.atleast_1d(np.asarray(getattr(sc.actuators, name))).size != 1:
                 raise ValueError(f"actuators.{name}: the arms have {sc.leader.n} and "
                                  f"{sc.follower.n} joints; give one number for all")
+    fc, n_f = sc.follower_control, sc.follower.n
+    if n_f > m and fc.law == "adaptive":
+        raise ValueError(f"follower_control.law: 'adaptive' covers followers with as many "
+                         f"joints as coordinates; this one has {n_f} joints in {m} coordinates")
+    if n_f > m and sc.safety.dls_threshold > 0:
+        raise ValueError("safety.dls_threshold: the damped inverse covers n = m followers; a "
+                         f"redundant one ({n_f} joints, {m} coordinates) takes Jbar undamped")
+    if sc.leader.n != m and fc.velocity_source == "rodriguez-nijmeijer":
+        raise ValueError(f"follower_control.velocity_source: 'rodriguez-nijmeijer' needs a "
+                         f"leader with as many joints as coordinates ({sc.leader.n}, {m})")
     posture = sc.follower_control.nullspace.posture
     if posture is not None and len(posture) != sc.follower.n:
         raise ValueError(f"follower_control.nullspace.posture: expected {sc.follower.n} "
                          f"joint positions, got {len(posture)}")
+
+
+def virtual_start(sc: Any, q_m0: Array | None = None) -> Array:
+    """``q_v(0)``: the IK of ``initial.x_v``, from the leader's ``q_m(0)`` if it is redundant.
+
+    A leader with more joints than coordinates has a family of configurations for each
+    ``x_v``; starting the search at the leader's own keeps the copy on its branch.
+    """
+    x_v = np.asarray(sc.initial.x_v)
+    if q_m0 is None and sc.recording is not None:  # the controller: the recording's start
+        q_m0 = np.asarray(sc.recording.data.q[0])
+    if q_m0 is not None and sc.leader.n > coordinate_count(sc.leader):
+        return sc.leader.inverse_kinematics(x_v, q0=q_m0)
+    return sc.leader.inverse_kinematics(x_v)

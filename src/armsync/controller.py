@@ -34,6 +34,7 @@ import numpy as np
 
 from armsync.backend import Backend, resolve_backend
 from armsync.config import Scenario
+from armsync.config_redundancy import virtual_start
 from armsync.control.params import follower_params, initial_virtual_state
 from armsync.control.safety import REASONS, new_watchdog
 from armsync.control.sync import DIAGNOSTICS, NON_FINITE, make_follower_side
@@ -127,7 +128,7 @@ class SyncController:
         Also leaves safe mode and clears the counters and events.
         """
         sc = self.scenario
-        qv = (sc.leader.inverse_kinematics(np.asarray(sc.initial.x_v)) if q_v is None
+        qv = (virtual_start(sc) if q_v is None
               else np.asarray(q_v, dtype=float))
         zz = np.asarray(sc.initial.z if z is None else z, dtype=float)
         self.state = initial_virtual_state(self.params, qv, zz)  # the record the step advances

@@ -21,8 +21,9 @@ import numpy as np
 
 from armsync.analysis.metrics import follower_view
 from armsync.analysis.theory import opspace_bounds_on_path
-from armsync.config import FollowerGains, Scenario, VirtualGains
+from armsync.config import Scenario
 from armsync.errors import InputError
+from armsync.models.base import coordinate_count
 from armsync.parallel import map_ordered
 from armsync.result import Result
 from armsync.simulator import simulate
@@ -47,8 +48,8 @@ def scaled_scenario(sc: Scenario, k: float, rule: Rule) -> Scenario:
         raise InputError(f"k: must be a finite number > 0, got {k!r}")
     if rule not in RULES:
         raise InputError(f"kp_kd_rule: expected one of {', '.join(RULES)}, got {rule!r}")
-    n = sc.leader.n
-    virtual = VirtualGains(L1=k * np.eye(n), L2=k * np.eye(n), n=n)
+    n = coordinate_count(sc.leader)
+    virtual = dataclasses.replace(sc.virtual, L1=k * np.eye(n), L2=k * np.eye(n))
     fc = sc.follower_control
     if rule == "design":
         lam_m, kp_m, kd_m = _emin(fc.Lambda), _emin(fc.K_p), _emin(fc.K_d)
@@ -56,8 +57,7 @@ def scaled_scenario(sc: Scenario, k: float, rule: Rule) -> Scenario:
         f = max(1.0 - F_m, 0.0)
         rho_p = (1.0 + (lam_m * kp_m - 1.0) * k) / (lam_m * kp_m)
         rho_d = (f + (kd_m - f) * k) / kd_m
-        fc = FollowerGains(K_p=rho_p * fc.K_p, K_d=rho_d * fc.K_d, Lambda=fc.Lambda,
-                           friction_model=fc.friction_model, law=fc.law, n=n)
+        fc = dataclasses.replace(fc, K_p=rho_p * fc.K_p, K_d=rho_d * fc.K_d)
     return dataclasses.replace(sc, name=f"{sc.name}-k{k:g}-{rule}", virtual=virtual,
                                follower_control=fc)
 

@@ -41,7 +41,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from armsync.config import FollowerGains, VirtualGains
-from armsync.linalg import add, mm, mv, scale, sub
+from armsync.linalg import add, mm, mtv, mv, scale, sub
 from armsync.models.base import ArmModel, Array
 from armsync.opspace import is_square, joint_torque, nullspace_torque, opspace_terms
 
@@ -116,15 +116,23 @@ def posture_torque(q: Array, dq: Array, g: Array, posture: Array, K: float, D: f
 
 
 @register_jitable
-def with_posture(P: Any, tau: Array, J: Array, J_inv: Array, q: Array, dq: Array, g: Array
-                 ) -> Array:
-    """``tau`` plus a redundant follower's posture in its null space (pure, compiled).
+def with_posture(P: Any, tau: Array, J: Array, J_inv: Array, dJ: Array, M_x: Array,
+                 C: Array, F: Array, q: Array, dq: Array, g: Array) -> Array:
+    """``tau`` of (28) completed for a redundant follower (pure, compiled; issue 15).
 
-    ``(I - J^T Jbar^T) tau_0`` of :func:`posture_torque` with the record's gains when
-    ``J`` is wide (``n > m``); ``tau`` itself otherwise. ``J_inv`` is ``Jbar``.
+    ``J`` wide (``n > m``, ``J_inv`` = ``Jbar``): the task-space dynamics of the arm are
+    ``M_x ddx + C_x dx + F_x dx + g_x + [Jbar^T (C + F) - M_x dJ] v_N = J^T``-force, with the
+    null-space velocity ``v_N = dq - Jbar J dq``; (28) holds the first four, so that
+    coupling is added (``F`` only with ``use_F``), which makes the task-space closed loop
+    that of the paper, (29). Then the posture of :func:`posture_torque` acts through
+    ``(I - J^T Jbar^T)``. ``J`` square: ``tau`` itself.
     """
     if is_square(J):
         return tau
+    v_N = sub(dq, mv(J_inv, mv(J, dq)))
+    CF = add(C, F) if P["use_F"] else C
+    coupling = sub(mtv(J_inv, mv(CF, v_N)), mv(M_x, mv(dJ, v_N)))
+    tau = add(tau, mtv(J, coupling))
     return add(tau, nullspace_torque(J, J_inv, posture_torque(q, dq, g, P["posture"],
                                                               P["ns_K"], P["ns_D"])))
 
@@ -178,8 +186,18 @@ def reference_follower_torque(
     model: ArmModel, gains: FollowerGains, q: Array, dq: Array, x_ref: Array, v_ref: Array,
     a_ref: Array, dls_threshold: float = 0.0,
 ) -> FollowerOutput:
-    """:func:`follower_law` for any :class:`ArmModel` with a reference ``(x, v, a)``."""
+    """:func:`follower_law` for any :class:`ArmModel` with a reference ``(x, v, a)``.
+
+    Raises
+    ------
+    ValueError
+        For a redundant arm (``n > m``): its torque needs the null-space terms of
+        :func:`with_posture` and the scenario's gains (:class:`armsync.SyncController`).
+    """
     op = opspace_terms(model, q, dq, dls_threshold)
+    if op.J.shape[0] != op.J.shape[1]:
+        raise ValueError(f"a redundant follower ({op.J.shape[1]} joints, {op.J.shape[0]} "
+                         "coordinates) needs its null-space terms: use SyncController")
     tau_x, e, de, s, _, _ = follower_law(op.x, op.dx, op.M_x, op.C_x, op.F_x, op.g_x, x_ref, v_ref,
                                    a_ref, gains.Lambda, gains.K_p, gains.K_d,
                                    gains.friction_model == "model")

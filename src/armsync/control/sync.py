@@ -152,7 +152,7 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
             dq_r, ddq_r = joint_reference(J_inv, dJ, dy_v, ddy_v)
             Y, known = regressor(c, q, dq, dq_r, ddq_r)
             tau, dtheta = adaptive_law(P, Y, known, theta, J, J_inv, s, e)
-        tau = with_posture(P, tau, J, J_inv, q, dq, g)  # a redundant follower's null space
+        tau = with_posture(P, tau, J, J_inv, dJ, M_x, C, F, q, dq, g)  # n > m: null space
         return tau, dq_v, dz, x_m, x_v, dx_v, e_v, x, dx, e, s, dtheta
 
     @register_jitable

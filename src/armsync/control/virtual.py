@@ -93,7 +93,11 @@ def virtual_manipulator(
     kinematics: ArmModel, gains: VirtualGains, q_v: Array, z: Array, x_m: Array,
     dls_threshold: float = 0.0,
 ) -> VirtualOutput:
-    """:func:`virtual_law` for any :class:`ArmModel` (only its kinematics are used)."""
+    """:func:`virtual_law` for any :class:`ArmModel` (only its kinematics are used).
+
+    A redundant leader's copy also needs :func:`virtual_posture` (with ``q_m``), which
+    the composed controller step adds (:mod:`armsync.control.sync`); here it is left out.
+    """
     x_v = kinematics.fk(q_v)
     dq_v, dz, dx_v, e_v = virtual_law(x_v, kinematics.jacobian(q_v), x_m, z, gains.L1,
                                       gains.L2, dls_threshold, gains.pinv_damping)

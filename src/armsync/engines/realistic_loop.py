@@ -92,7 +92,8 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
         y, dy, ddy = map_reference(PF, x_ref, v_ref, a_ref)
         tau_x, e, _, s, _, _ = follower_law(x, mv(J, dq), M_x, C_x, F_x, g_x, y, dy, ddy,
                                             PF["Lambda"], PF["K_p"], PF["K_d"], PF["use_F"])
-        return with_posture(PF, joint_torque(J, tau_x), J, J_inv, q, dq, g), e, s
+        return with_posture(PF, joint_torque(J, tau_x), J, J_inv, dJ, M_x, C, F, q, dq,
+                            g), e, s
 
     @register_jitable
     def tick(k: int, times: Array, rng: Any, PL: Any, PF: Any, RS: Any, S: Any, W: Any,
@@ -172,7 +173,7 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
             put(D[2], x_ref)
             put(D[3], v_ref)
             put(D[4], sub(x_ref, x_m))
-            put(D[5], zero)
+            put(D[5], sub(x_ref, x_ref))  # z: none (m zeros)
             put(D[8], e)
             put(D[9], s)
         else:

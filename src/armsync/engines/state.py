@@ -12,6 +12,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from armsync.config import Scenario
+from armsync.config_redundancy import virtual_start
 from armsync.linalg import put
 from armsync.models.base import ArmModel, Array, coordinate_count
 from armsync.result import SIGNALS, ArmName, Failure, Status
@@ -119,7 +120,7 @@ def initial_state(sc: Scenario) -> Array:
     ini = sc.initial
     q_m0 = (sc.leader.inverse_kinematics(np.asarray(ini.x_m)) if sc.recording is None
             else np.array(sc.recording.data.q[0]))
-    q_v0 = sc.leader.inverse_kinematics(np.asarray(ini.x_v))
+    q_v0 = virtual_start(sc, q_m0)
     q0 = sc.follower.inverse_kinematics(np.asarray(ini.x))
     return np.concatenate([q_m0, np.zeros(sc.leader.n), q_v0, np.asarray(ini.z, dtype=float),
                            q0, np.zeros(sc.follower.n)])
