@@ -50,7 +50,7 @@ class VirtualOutput(NamedTuple):
 
 @register_jitable
 def virtual_law(x_v: Array, J_v: Array, x_m: Array, z: Array, L1: Array, L2: Array,
-                dls_threshold: float, pinv_damping: float = 0.01
+                dls_threshold: float, pinv_damping: float
                 ) -> tuple[Array, Array, Array, Array]:
     """Eq. (8), (10), (11), (19): ``(dq_v, dz, dx_v, e_v)`` (pure, compiled).
 

@@ -203,7 +203,7 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
         """
         n = len(q)
         D = np.empty((10, n))
-        none = np.full(n, np.nan)
+        none = np.full(rec.shape[2], np.nan)  # tau_m: the leader's joints (n_m)
         for k in range(times.size):
             t = times[k]
             q_m, dq_m = rec[1, k], rec[2, k]
