@@ -1,8 +1,11 @@
 r"""Joint encoders as pure functions: quantization, noise, drops, transport delay, velocity.
 
-The state of one arm's encoders is a record (:func:`sensor_dtype`): a ring buffer of
-samples in flight (the transport delay), the newest sample that has arrived, the last
-raw position for the velocity difference and its filter. :func:`sensor_sample` takes
+The state of one arm's encoders is a record (:func:`sensor_dtype`: the newest sample
+that has arrived, the last raw position for the velocity difference and its filter, the
+ring's head and count) beside an array, the ring buffer of samples in flight (the
+transport delay, :func:`sensor_buffer`). The buffer's length depends on the delay; it is
+an array, not a field of the record, so that the record's type (and the compiled loop)
+is the same for every delay. :func:`sensor_sample` takes
 a sample of the true ``(q, dq)``, :func:`sensor_read` delivers what has arrived by a
 time. The random draws come from a ``numpy.random.Generator`` passed in (numba draws
 the same stream), in the order: noise, then the drop decision.
@@ -33,14 +36,18 @@ def sensor_settings_dtype() -> np.dtype:
                      ("velocity", "i8"), ("filter_hz", "f8")])
 
 
-def sensor_dtype(n: int, capacity: int) -> np.dtype:
-    """Fields of one arm's encoder state (``capacity`` samples in flight at most)."""
-    return np.dtype([("buf_t", "f8", (capacity,)), ("buf_q", "f8", (capacity, n)),
-                     ("buf_dq", "f8", (capacity, n)), ("head", "i8"), ("count", "i8"),
+def sensor_dtype(n: int) -> np.dtype:
+    """Fields of one arm's encoder state (the samples in flight are in :func:`sensor_buffer`)."""
+    return np.dtype([("head", "i8"), ("count", "i8"),
                      ("has_latest", "b1"), ("latest_t", "f8"), ("latest_q", "f8", (n,)),
                      ("latest_dq", "f8", (n,)), ("has_raw", "b1"), ("raw_t", "f8"),
                      ("raw_q", "f8", (n,)), ("dq_filt", "f8", (n,)), ("samples", "i8"),
                      ("dropped", "i8")])
+
+
+def sensor_buffer(n: int, capacity: int) -> Array:
+    """The ring buffer of ``capacity`` samples in flight: rows ``[t, q (n), dq (n)]``."""
+    return np.zeros((capacity, 1 + 2 * n))
 
 
 @register_jitable
@@ -53,8 +60,12 @@ def quantize(q: Array, step: float) -> Array:
 
 
 @register_jitable
-def sensor_sample(E: Any, SS: Any, rng: Any, t: float, q: Array, dq: Array) -> None:
-    """Sample the true ``(q, dq)`` at ``t`` into the encoder record ``E`` (arrives later)."""
+def sensor_sample(E: Any, B: Array, SS: Any, rng: Any, t: float, q: Array, dq: Array
+                  ) -> None:
+    """Sample the true ``(q, dq)`` at ``t`` into the encoder ``E`` and its buffer ``B``.
+
+    The sample arrives later (:func:`sensor_read`).
+    """
     n = len(q)
     E["samples"] += 1
     q_meas = quantize(q, SS["step"])
@@ -82,28 +93,28 @@ def sensor_sample(E: Any, SS: Any, rng: Any, t: float, q: Array, dq: Array) -> N
         E["raw_t"] = t
         E["raw_q"][:] = q_meas
         dq_meas[:] = E["dq_filt"]
-    cap = len(E["buf_t"])
+    cap = B.shape[0]
     if E["count"] == cap:  # full: the oldest sample in flight is lost
         E["head"], E["count"] = (E["head"] + 1) % cap, E["count"] - 1
     j = (E["head"] + E["count"]) % cap
-    E["buf_t"][j] = t
-    E["buf_q"][j] = q_meas
-    E["buf_dq"][j] = dq_meas
+    B[j, 0] = t
+    B[j, 1:1 + n] = q_meas
+    B[j, 1 + n:] = dq_meas
     E["count"] += 1
 
 
 @register_jitable
-def sensor_read(E: Any, SS: Any, t: float) -> bool:
+def sensor_read(E: Any, B: Array, SS: Any, t: float) -> bool:
     """Deliver every sample that has arrived by ``t``; whether one has ever arrived.
 
     The newest arrived sample is then ``E["latest_q"]``, ``E["latest_dq"]`` (taken at
     ``E["latest_t"]``).
     """
-    cap = len(E["buf_t"])
-    while E["count"] > 0 and E["buf_t"][E["head"]] + SS["delay"] <= t + ARRIVAL_SLACK_S:
+    cap, n = B.shape[0], len(E["latest_q"])
+    while E["count"] > 0 and B[E["head"], 0] + SS["delay"] <= t + ARRIVAL_SLACK_S:
         j = E["head"]
-        E["has_latest"], E["latest_t"] = True, E["buf_t"][j]
-        E["latest_q"][:] = E["buf_q"][j]
-        E["latest_dq"][:] = E["buf_dq"][j]
+        E["has_latest"], E["latest_t"] = True, B[j, 0]
+        E["latest_q"][:] = B[j, 1:1 + n]
+        E["latest_dq"][:] = B[j, 1 + n:]
         E["head"], E["count"] = (j + 1) % cap, E["count"] - 1
     return bool(E["has_latest"])

@@ -26,7 +26,14 @@ from armsync.control.estimators import SOURCE_CODES, bandwidth_of, estimator_dty
 from armsync.control.params import follower_params, initial_virtual_state, leader_params
 from armsync.control.rn_observer import new_rn_observer
 from armsync.control.safety import new_watchdog
-from armsync.control.sensors import DIFFERENCE, IDEAL, quantize, sensor_dtype, sensor_settings_dtype
+from armsync.control.sensors import (
+    DIFFERENCE,
+    IDEAL,
+    quantize,
+    sensor_buffer,
+    sensor_dtype,
+    sensor_settings_dtype,
+)
 from armsync.engines.link import link_arrays, link_dtype, link_report
 from armsync.engines.realistic_loop import (
     ENGINE_WARNING,
@@ -52,6 +59,9 @@ from armsync.result import SIGNALS, Failure, row_width, signal_width
 
 __all__ = ["HARDWARE_SIGNALS", "run"]
 
+#: The encoders' ring buffers: arrays beside the records (their length is set by the delay).
+BUFFERS = ("Bm", "Bf")
+
 
 def _records(sc: Scenario, y: Array) -> dict[str, Any]:
     """Every record of the loop, fresh, for ``sc`` starting at ``y``."""
@@ -72,7 +82,7 @@ def _records(sc: Scenario, y: Array) -> dict[str, Any]:
     SS["velocity"] = IDEAL if ss.velocity == "ideal" else DIFFERENCE
     SS["filter_hz"] = ss.velocity_filter_hz
     capacity = int(math.ceil(ss.delay_s * fs)) + 3  # samples in flight, with a margin
-    enc = [np.zeros(1, sensor_dtype(k, capacity)) for k in (n, n_f)]
+    enc = [np.zeros(1, sensor_dtype(k)) for k in (n, n_f)]
     drives = [np.zeros(1, actuator_dtype(k)) for k in (n, n_f)]
     for A, k in zip(drives, (n, n_f), strict=True):
         for name, field in (("torque_limit", "limit"), ("torque_rate_limit", "rate")):
@@ -89,7 +99,8 @@ def _records(sc: Scenario, y: Array) -> dict[str, Any]:
     return {"PL": leader_params(sc), "PF": PF, "RS": RS,
             "S": initial_virtual_state(PF, q_v0, z0), "W": new_watchdog(n, n_f=n_f), "ES": ES,
             "LS": LS,
-            "SS": SS, "Em": enc[0], "Ef": enc[1], "Am": drives[0], "Af": drives[1]}
+            "SS": SS, "Em": enc[0], "Ef": enc[1], "Bm": sensor_buffer(n, capacity),
+            "Bf": sensor_buffer(n_f, capacity), "Am": drives[0], "Af": drives[1]}
 
 
 def run(sc: Scenario, signals: dict[str, Array], tick: Ticker | None = None
@@ -114,7 +125,7 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker | None = None
     rows = np.full((grid.size, len(SIGNALS) + len(HARDWARE_SIGNALS), row_width(sc)), np.nan)
     cond = np.full(grid.size, np.nan)
     backend = resolve_backend(sc, st.backend)
-    order = ("PL", "PF", "RS", "S", "W", "ES", "LS", "SS", "Em", "Ef", "Am", "Af")
+    order = ("PL", "PF", "RS", "S", "W", "ES", "LS", "SS", "Em", "Ef", "Bm", "Bf", "Am", "Af")
     try:
         if backend == "numba" and sc.plant.backend == "ode":
             from armsync.fast import planar2
@@ -197,10 +208,10 @@ def _python_driven(sc: Scenario, backend: str, grid: Array, rng: Any, R: dict[st
         sample: Any = planar2.realistic_sample
     else:
         c_m, c = sc.leader, sc.controller_follower
-        recs = [R[k][0] for k in order]
+        recs = [R[k] if k in BUFFERS else R[k][0] for k in order]
         real = python_realistic(backend)
         period, sample = real.tick, real.sample_both
-    SS, Em, Ef = recs[7], recs[8], recs[9]
+    SS, Em, Ef, Bm, Bf = recs[7:12]
     D = np.zeros((10, n_f))
     held = [np.zeros(n), np.zeros(n_f)]
     over = int(R["RS"][0]["over"])
@@ -208,7 +219,7 @@ def _python_driven(sc: Scenario, backend: str, grid: Array, rng: Any, R: dict[st
     rec, arrived = R["rec"], R["arrived"]
     if rec.shape[1]:  # a recorded leader has no plant
         plants = [pf]
-    sample(rng, SS, Em, Ef, float(grid[0]), pm.q, pm.dq, pf.q, pf.dq)
+    sample(rng, SS, Em, Ef, Bm, Bf, float(grid[0]), pm.q, pm.dq, pf.q, pf.dq)
     for k in range(grid.size):
         t = float(grid[k])
         tick(t)
@@ -230,7 +241,7 @@ def _python_driven(sc: Scenario, backend: str, grid: Array, rng: Any, R: dict[st
                     plant.step((tau_m, tau)[i], h_s - (lag if j == 0 else 0.0))
                     held[i] = (tau_m, tau)[i]
                 t_s = float(grid[k + 1]) if j == over - 1 else t + (j + 1) * h_s
-                sample(rng, SS, Em, Ef, t_s, pm.q, pm.dq, pf.q, pf.dq)
+                sample(rng, SS, Em, Ef, Bm, Bf, t_s, pm.q, pm.dq, pf.q, pf.dq)
         except PlantInstability as exc:
             return k + 1, Failure("leader" if exc.arm == "leader" else "follower",
                                   float(grid[k + 1]), str(exc))

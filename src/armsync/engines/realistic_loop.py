@@ -97,7 +97,8 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
 
     @register_jitable
     def tick(k: int, times: Array, rng: Any, PL: Any, PF: Any, RS: Any, S: Any, W: Any,
-             ES: Any, LS: Any, SS: Any, Em: Any, Ef: Any, Am: Any, Af: Any, c_m: Any, c: Any,
+             ES: Any, LS: Any, SS: Any, Em: Any, Ef: Any, Bm: Array, Bf: Array, Am: Any,
+             Af: Any, c_m: Any, c: Any,
              q_m: Array, dq_m: Array, q: Array, dq: Array, q_m0: Array, q0: Array,
              nan_times: Array, gaps: Array, rec: Array, arrived: Array, LB: Array,
              LD: Array, D: Array, row: Array, cond: Array
@@ -122,7 +123,8 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
         if code != 0:
             return code, 2, 0.0, np.zeros(n), np.zeros(n_f)
         zero, zero_f = np.zeros(n), np.zeros(n_f)
-        has_m, has_f = (False if recorded else sensor_read(Em, SS, t)), sensor_read(Ef, SS, t)
+        has_m = False if recorded else sensor_read(Em, Bm, SS, t)
+        has_f = sensor_read(Ef, Bf, SS, t)
         qm_meas = Em["latest_q"].copy() if has_m else q_m0.copy()  # before the first: at rest
         dqm_meas = Em["latest_dq"].copy() if has_m else zero.copy()
         if recorded:  # the receiver's latest sample of the recording (NaN: missing)
@@ -207,15 +209,16 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
         return 0, 0, t_u - t, tau_m, tau
 
     @register_jitable
-    def sample_both(rng: Any, SS: Any, Em: Any, Ef: Any, t: float, q_m: Array, dq_m: Array,
-                    q: Array, dq: Array) -> None:
+    def sample_both(rng: Any, SS: Any, Em: Any, Ef: Any, Bm: Array, Bf: Array, t: float,
+                    q_m: Array, dq_m: Array, q: Array, dq: Array) -> None:
         """The leader's encoders, then the follower's, sample the true state at ``t``."""
-        sensor_sample(Em, SS, rng, t, q_m, dq_m)
-        sensor_sample(Ef, SS, rng, t, q, dq)
+        sensor_sample(Em, Bm, SS, rng, t, q_m, dq_m)
+        sensor_sample(Ef, Bf, SS, rng, t, q, dq)
 
     @register_jitable
     def ode_loop(times: Array, rng: Any, PL: Any, PF: Any, RS: Any, S: Any, W: Any, ES: Any,
-                 LS: Any, SS: Any, Em: Any, Ef: Any, Am: Any, Af: Any, c_m: Any, c: Any,
+                 LS: Any, SS: Any, Em: Any, Ef: Any, Bm: Array, Bf: Array, Am: Any, Af: Any,
+                 c_m: Any, c: Any,
                  c_pm: Any, c_p: Any, q_m: Array, dq_m: Array, q: Array, dq: Array,
                  q_m0: Array, q0: Array, nan_times: Array, gaps: Array, rec: Array,
                  arrived: Array, LB: Array, LD: Array, rows: Array, cond: Array
@@ -231,16 +234,16 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
         held_m: Array = np.zeros(n)
         held: Array = np.zeros(n_f)
         N, substeps, over = len(times), RS["substeps"], RS["over"]
-        sample_both(rng, SS, Em, Ef, times[0], q_m, dq_m, q, dq)
+        sample_both(rng, SS, Em, Ef, Bm, Bf, times[0], q_m, dq_m, q, dq)
         for k in range(N):
             if recorded:
                 code, arm, lag, tau_m, tau = tick(k, times, rng, PL, PF, RS, S, W, ES, LS, SS,
-                                                  Em, Ef, Am, Af, c_m, c, rec[1, k], rec[2, k],
-                                                  q, dq, q_m0, q0, nan_times, gaps, rec,
+                                                  Em, Ef, Bm, Bf, Am, Af, c_m, c, rec[1, k],
+                                                  rec[2, k], q, dq, q_m0, q0, nan_times, gaps, rec,
                                                   arrived, LB, LD, D, rows[k], cond[k:k + 1])
             else:
                 code, arm, lag, tau_m, tau = tick(k, times, rng, PL, PF, RS, S, W, ES, LS, SS,
-                                                  Em, Ef, Am, Af, c_m, c, q_m, dq_m, q, dq,
+                                                  Em, Ef, Bm, Bf, Am, Af, c_m, c, q_m, dq_m, q, dq,
                                                   q_m0, q0, nan_times, gaps, rec, arrived, LB,
                                                   LD, D, rows[k], cond[k:k + 1])
             if code != 0:
@@ -260,12 +263,13 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
                 q, dq = plant_rk4(c_p, q, dq, tau, step, substeps)
                 held_m, held = tau_m, tau
                 t_s = times[k + 1] if j == over - 1 else t + (j + 1) * h_s
-                sample_both(rng, SS, Em, Ef, t_s, q_m, dq_m, q, dq)
+                sample_both(rng, SS, Em, Ef, Bm, Bf, t_s, q_m, dq_m, q, dq)
         return N, 0, 0
 
     @register_jitable
     def engine_period(k: int, times: Array, rng: Any, PL: Any, PF: Any, RS: Any, S: Any,
-                      W: Any, ES: Any, LS: Any, SS: Any, Em: Any, Ef: Any, Am: Any, Af: Any,
+                      W: Any, ES: Any, LS: Any, SS: Any, Em: Any, Ef: Any, Bm: Array,
+                      Bf: Array, Am: Any, Af: Any,
                       c_m: Any, c: Any, qpos_m: Array, qvel_m: Array, qpos: Array,
                       qvel: Array, warn_m: Array, warn0_m: Array, warn: Array,
                       warn0: Array, ctrl_m: Array, ctrl: Array, q_m0: Array, q0: Array,
@@ -290,10 +294,10 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
             if warn[i] > warn0[i]:
                 return ENGINE_WARNING, 2
         q_m, dq_m, q, dq = qpos_m.copy(), qvel_m.copy(), qpos.copy(), qvel.copy()
-        sample_both(rng, SS, Em, Ef, times[k], q_m, dq_m, q, dq)
+        sample_both(rng, SS, Em, Ef, Bm, Bf, times[k], q_m, dq_m, q, dq)
         if rec.shape[1] > 0:  # a recorded leader (as ode_loop passes it to tick)
             q_m, dq_m = rec[1, k].copy(), rec[2, k].copy()
-        code, arm, _, tau_m, tau = tick(k, times, rng, PL, PF, RS, S, W, ES, LS, SS, Em, Ef,
+        code, arm, _, tau_m, tau = tick(k, times, rng, PL, PF, RS, S, W, ES, LS, SS, Em, Ef, Bm, Bf,
                                         Am, Af, c_m, c, q_m, dq_m, q, dq, q_m0, q0,
                                         nan_times, gaps, rec, arrived, LB, LD, D,
                                         rows[k], cond[k:k + 1])
