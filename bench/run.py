@@ -2,11 +2,14 @@
 
 ``--targets`` prints the first table only.
 
-First the targets of issue 14 (realistic and MuJoCo runs against the ideal loop and a bare
-``mj_step`` loop, the paper run against the numpy + scipy baseline, control-step times,
-a 6-DOF run in a second process, a batch of runs on the cores), each measured side by side
-in this one run; then the other rows: compile/load cost, wall times, the report page and
-the animation of the paper run.
+First the targets of issue 24 (the control step of a **running** controller, fed a
+sampled run's measurements at the controller's rate and checked not to be in safe mode,
+against one ``computeAllTerms`` of the follower; 6-DOF sampled and continuous runs;
+realistic runs at several sensor delays in one process; the live UDP loop; the
+controller's torques against the sampled run's for every velocity source), each measured
+side by side in this one run; then the other rows: issue 14's (realistic and MuJoCo runs
+against the ideal loop and a bare ``mj_step`` loop, the numpy + scipy baseline, a batch),
+compile/load cost, wall times, the report page and the animation of the paper run.
 """
 
 from __future__ import annotations
@@ -28,29 +31,70 @@ import baseline_numpy  # noqa: E402
 
 import armsync  # noqa: E402
 from armsync.animate import animate, frame_count  # noqa: E402
+from armsync.config import SOURCES  # noqa: E402
 from armsync.controller import SyncController  # noqa: E402
-from armsync.engines.state import initial_state, split_sizes, state_sizes  # noqa: E402
+from armsync.errors import InputError  # noqa: E402
 from armsync.report import build_report  # noqa: E402
 
 STEPS = 20_000
 BATCH = 64
 
 
-def step_times(name: str | armsync.Scenario, safety: bool = True) -> tuple[float, float, str]:
-    """Median and p99 [us] of ``step()`` (with the safety layer) or of the bare law."""
+def measured_run(name: str | armsync.Scenario, t_end: float = 3.0
+                 ) -> tuple[armsync.Scenario, armsync.Result]:
+    """A sampled run of ``name`` over ``[0, t_end]``: the measurements a controller sees."""
     sc = armsync.load_scenario(name) if isinstance(name, str) else name
-    ctrl = SyncController(sc)
-    q_m, _, _, _, q, _ = split_sizes(initial_state(sc), *state_sizes(sc))
-    dq = np.full(sc.follower.n, 0.01)
-    call = ctrl.step if safety else ctrl.law_step
-    for k in range(500):
-        call(k * 1e-3, q_m, q, dq)
-    samples = np.empty(STEPS)
-    for k in range(STEPS):
+    sc = _replace(sc, mode="sampled", t_end=min(t_end, sc.simulation.t_end))
+    res = armsync.simulate(sc)
+    if res.status != "ok":
+        raise RuntimeError(f"{sc.name}: the measured run stopped ({res.status})")
+    return sc, res
+
+
+def step_times(name: str | armsync.Scenario, safety: bool = True
+               ) -> tuple[float, float, str, float]:
+    """Median and p99 [us] of ``step()`` (or of the bare law) of a **running** controller.
+
+    The controller is fed a sampled run's measurements ``(t_k, q_m, q, dq)`` in order, at
+    the controller's rate (no stall, so no safe mode: checked after each pass), and its
+    torque is compared with the run's. Returns ``(median, p99, backend, worst relative
+    torque difference)``.
+    """
+    sc, res = measured_run(name)
+    t, q_m, q, dq, tau = res.t, res["q_m"], res["q"], res["dq"], res["tau"]
+    samples: list[int] = []
+    worst = 0.0
+    backend = ""
+    while len(samples) < STEPS:
+        ctrl = SyncController(sc)
+        backend = ctrl.backend
+        call = ctrl.step if safety else ctrl.law_step
+        for k in range(len(t)):
+            t0 = time.perf_counter_ns()
+            out = call(float(t[k]), q_m[k], q[k], dq[k])
+            samples.append(time.perf_counter_ns() - t0)
+            worst = max(worst, float(np.max(np.abs(out - tau[k]))
+                                     / max(float(np.max(np.abs(tau[k]))), 1e-300)))
+        if ctrl.safe_mode_since is not None:  # the hold, not the laws, would be timed
+            raise RuntimeError(f"{sc.name}: the timed controller entered safe mode at "
+                               f"t = {ctrl.safe_mode_since} s ({ctrl.events})")
+    arr = np.asarray(samples[len(t):] or samples) / 1e3  # the first pass warms up
+    return float(np.median(arr)), float(np.percentile(arr, 99)), backend, worst
+
+
+def terms_time(arm: object) -> float:
+    """Median [us] of one ``pin.computeAllTerms`` of a Pinocchio arm, called from Python."""
+    import pinocchio as pin
+
+    model = arm.model  # type: ignore[attr-defined]
+    data = model.createData()
+    q, v = pin.neutral(model), np.full(model.nv, 0.1)
+    out = np.empty(5000)
+    for k in range(len(out)):
         t0 = time.perf_counter_ns()
-        call(1.0 + k * 1e-3, q_m, q, dq)
-        samples[k] = time.perf_counter_ns() - t0
-    return float(np.median(samples)) / 1e3, float(np.percentile(samples, 99)) / 1e3, ctrl.backend
+        pin.computeAllTerms(model, data, q, v)
+        out[k] = time.perf_counter_ns() - t0
+    return float(np.median(out[500:])) / 1e3
 
 
 def wall(fn, repeats: int = 3) -> float:  # type: ignore[no-untyped-def]
@@ -106,15 +150,93 @@ def in_fresh_process(name: str, cache: str | None) -> float:
 
 
 def targets() -> list[tuple[str, str, str, str]]:
-    """The rows of issue 14: (measurement, before, target, now), measured side by side."""
+    """The rows of issue 24: (measurement, before, target, now), measured side by side."""
+    rows = []
+    for name, before, target in (("ur5-to-ur10", "16.5x", "<= 3x"),
+                                 ("ur5-to-panda", "156x", "<= 4x"),
+                                 ("so101-to-ur5", "203x", "<= 4x")):
+        sc = armsync.load_scenario(name)
+        med, p99, backend, worst = step_times(sc, True)
+        terms = terms_time(sc.follower)
+        rows.append((f"{name} step() of a running controller ({backend}) / one "
+                     "computeAllTerms of the follower", before, target,
+                     f"{med / terms:.1f}x ({med:.1f} us, p99 {p99:.1f} / {terms:.2f} us); "
+                     f"torque vs run {worst:.1e}"))
+    med, p99, backend, worst = step_times("paper", True)
+    rows.append((f"paper two-link step() of a running controller ({backend})", "2.4 us",
+                 "<= 2.5 us", f"{med:.2f} us (p99 {p99:.2f}); torque vs run {worst:.1e}"))
+    ur10 = armsync.load_scenario("ur5-to-ur10")
+    sampled = _replace(ur10, mode="sampled", t_end=30.0)
+    armsync.simulate(_replace(sampled, t_end=0.01))  # warm
+    t_samp = _once(lambda: armsync.simulate(sampled))
+    rows.append(("ur5-to-ur10, 30 s at 1 kHz sampled, warm", "~18 s", "<= 1 s",
+                 f"{t_samp:.2f} s"))
+    warm = min(in_fresh_process("ur5-to-ur10", None) for _ in range(2))
+    with tempfile.TemporaryDirectory() as cache:
+        cold = in_fresh_process("ur5-to-ur10", cache)
+    rows.append(("ur5-to-ur10 continuous, warm (second process) / cold compile",
+                 "4.2 s / 15 s", "<= 1 s / <= 6 s", f"{warm:.2f} s / {cold:.2f} s"))
+    real = _replace(armsync.load_scenario("paper-realistic"), t_end=2.0)
+    times = []
+    for delay in (0.001, 0.004, 0.009, 0.020):
+        s = dataclasses.replace(real, sensors=dataclasses.replace(real.sensors, delay_s=delay))
+        times.append(_once(lambda s=s: armsync.simulate(s)))
+    rows.append(("paper-realistic 2 s at 4, 9, 20 ms sensor delay after one at 1 ms, "
+                 "same process", "55-164 s each", "<= 2 s each, no recompile",
+                 " / ".join(f"{t:.2f}" for t in times[1:]) + f" s (1 ms: {times[0]:.2f} s)"))
+    rows.append(("so101-to-ur5 live over UDP, 60 s at 1 kHz", "not measured",
+                 "p99 period <= 1.2 ms, < 0.1 % missed", live_udp("so101-to-ur5", 60.0)))
+    worst_all: dict[str, float] = {}
+    for name in ("paper", "ur5-to-ur10", "ur5-to-panda", "so101-to-ur5"):
+        sc = armsync.load_scenario(name)
+        for source in SOURCES:
+            try:
+                s = dataclasses.replace(sc, follower_control=dataclasses.replace(
+                    sc.follower_control, velocity_source=source))
+                worst_all[f"{name}/{source}"] = torque_gap(s)
+            except (ValueError, InputError, RuntimeError) as exc:
+                worst_all[f"{name}/{source}"] = float("nan")
+                print(f"  {name}/{source}: {exc}", file=sys.stderr)
+    exact = [k for k, v in worst_all.items() if v <= 1e-9]
+    off = ", ".join(f"{k} {v:.1e}" for k, v in worst_all.items() if not v <= 1e-9)
+    rows.append(("SyncController vs a sampled run's torques, every source x (paper, "
+                 "ur5-to-ur10, ur5-to-panda, so101-to-ur5)", "exact for the virtual "
+                 "manipulator only", "<= 1e-9 relative",
+                 f"{len(exact)} of {len(worst_all)} pairs <= 1e-9" + (f"; off: {off}" if off
+                                                                    else "")))
+    return rows
+
+
+def torque_gap(sc: armsync.Scenario, t_end: float = 1.0) -> float:
+    """Worst relative difference of SyncController.command's torque and a sampled run's."""
+    sc, res = measured_run(sc, t_end)
+    ctrl = SyncController(sc)
+    worst = 0.0
+    for k in range(len(res.t)):
+        out = ctrl.command(float(res.t[k]), res["q_m"][k], res["q"][k], res["dq"][k])
+        ref = res["tau"][k]
+        worst = max(worst, float(np.max(np.abs(out - ref)) / max(float(np.max(np.abs(ref))),
+                                                                 1e-300)))
+    return worst
+
+
+def live_udp(name: str, duration: float) -> str:
+    """p99 period and missed deadlines of the live UDP demo (``python -m armsync.live.udp``)."""
+    cmd = [sys.executable, "-m", "armsync.live.udp", "--demo", "--scenario", name,
+           "--duration", str(duration)]
+    done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    text = (done.stdout + done.stderr).strip().splitlines()
+    keep = [line.strip() for line in text if "period" in line or "late" in line
+            or "missed" in line]
+    return f"rc {done.returncode}: " + "; ".join(keep[:4]) if keep else \
+        f"rc {done.returncode}: {text[-1] if text else ''}"
+
+
+def issue14_rows() -> list[tuple[str, str]]:
+    """The rows of issue 14 (realistic and MuJoCo runs, the baseline, a batch), kept."""
     from armsync.hardware import PlantSettings
 
     rows = []
-    for name, before, target in (("paper", "2.49 us", "<= 2.5 us"),
-                                 ("ur5-to-ur10", "19.5 us", "<= 10 us")):
-        med, p99, backend = step_times(name, True)  # first: before the heavy runs below
-        rows.append((f"{name} SyncController.step() median ({backend})", before, target,
-                     f"{med:.2f} us (p99 {p99:.2f})"))
     paper = armsync.load_scenario("paper")
     sampled = _replace(paper, mode="sampled")
     t_samp = wall(lambda: armsync.simulate(sampled))
@@ -122,23 +244,18 @@ def targets() -> list[tuple[str, str, str, str]]:
     real_ode = dataclasses.replace(real, plant=PlantSettings())
     t_real = wall(lambda: armsync.simulate(real), repeats=2)
     t_real_ode = wall(lambda: armsync.simulate(real_ode))
-    rows.append(("paper-realistic (MuJoCo plant) / paper --mode sampled", "154x", "<= 3x",
+    rows.append(("paper-realistic (MuJoCo plant) / paper --mode sampled",
                  f"{t_real / t_samp:.1f}x ({t_real:.2f} s / {t_samp:.3f} s)"))
-    rows.append(("paper-realistic with the ODE plant / paper --mode sampled", "-", "<= 3x",
+    rows.append(("paper-realistic with the ODE plant / paper --mode sampled",
                  f"{t_real_ode / t_samp:.1f}x ({t_real_ode:.3f} s / {t_samp:.3f} s)"))
     muj = armsync.load_scenario("paper-mujoco")
     t_muj = wall(lambda: armsync.simulate(muj), repeats=2)
     t_bare = min(bare_mujoco_loop(muj) for _ in range(2))
-    rows.append(("paper-mujoco / bare mj_step loop of the same steps", "8.2x", "<= 2x",
+    rows.append(("paper-mujoco / bare mj_step loop of the same steps",
                  f"{t_muj / t_bare:.2f}x ({t_muj:.2f} s / {t_bare:.2f} s)"))
     b_samp = _once(baseline_numpy.sampled)
-    rows.append(("paper sampled vs the numpy + scipy baseline", "229x", ">= 200x",
+    rows.append(("paper sampled vs the numpy + scipy baseline",
                  f"{b_samp / t_samp:.0f}x ({b_samp:.2f} s / {t_samp:.3f} s)"))
-    warm = min(in_fresh_process("ur5-to-ur10", None) for _ in range(2))
-    with tempfile.TemporaryDirectory() as cache:
-        cold = in_fresh_process("ur5-to-ur10", cache)
-    rows.append(("ur5-to-ur10 simulate(), second process / cold cache", "1.7 s / 13 s",
-                 "<= 2 s / <= 6 s", f"{warm:.2f} s / {cold:.2f} s"))
     workers = 2
     ks = list(np.linspace(0.5, 5.0, BATCH))
     with ProcessPoolExecutor(workers) as pool:
@@ -146,15 +263,15 @@ def targets() -> list[tuple[str, str, str, str]]:
         t0 = time.perf_counter()
         list(pool.map(_variant, ks))
         dt = time.perf_counter() - t0
-    rows.append((f"{BATCH} sampled paper variants, {workers} processes", "28 runs/s",
-                 ">= 40 runs/s", f"{BATCH / dt:.1f} runs/s"))
+    rows.append((f"{BATCH} sampled paper variants, {workers} processes",
+                 f"{BATCH / dt:.1f} runs/s"))
     return rows
 
 
 def main() -> None:
     goal = targets()  # first, in a fresh process: what a user's control process sees
     w = [max(len(r[i]) for r in goal) for i in range(4)]
-    heads = ("target of issue 14", "before", "target", "now")
+    heads = ("target of issue 24", "before", "target", "now")
     print("  ".join(f"{h:{w[i]}s}" for i, h in enumerate(heads)))
     print("-" * (sum(w) + 6))
     for r in goal:
@@ -171,7 +288,7 @@ def main() -> None:
     armsync.simulate(dataclasses.replace(paper, simulation=dataclasses.replace(
         paper.simulation, t_end=0.01)))
     first = time.perf_counter() - t0
-    rows: list[tuple[str, str]] = []
+    rows: list[tuple[str, str]] = issue14_rows()
     with tempfile.TemporaryDirectory() as cache:  # a cold numba cache: the real compile cost
         code = ("import time, dataclasses, armsync; t = time.perf_counter(); "
                 "sc = armsync.load_scenario('paper'); "
@@ -185,13 +302,13 @@ def main() -> None:
     rows.append(("one-time compile, cold numba cache (two-link kernels)", f"{cold:.2f} s"))
     for name in ("paper", "ur5-to-ur10", "ur5-to-panda", "so101-to-ur5"):  # n != m: numpy
         for safety, what in ((True, "step() with safety layer"), (False, "bare law")):
-            med, p99, backend = step_times(name, safety)
+            med, p99, backend, _ = step_times(name, safety)
             rows.append((f"control step, {name} ({backend}), {what}: median / p99",
                          f"{med:.2f} / {p99:.2f} us"))
     adaptive = dataclasses.replace(  # the adaptive law (issue 16) on the paper's arms
         _replace(paper, mode="sampled"), follower_control=dataclasses.replace(
             paper.follower_control, law="adaptive"))
-    med, p99, backend = step_times(adaptive, True)
+    med, p99, backend, _ = step_times(adaptive, True)
     rows.append((f"control step, paper, law = adaptive ({backend}), step(): median / p99",
                  f"{med:.2f} / {p99:.2f} us"))
     rows.append(("first simulate() in a process, warm cache (load)", f"{first:.2f} s"))
