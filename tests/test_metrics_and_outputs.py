@@ -77,7 +77,7 @@ def test_run_command_writes_all_outputs(tmp_path: Path, paper: armsync.Scenario)
     assert main(["run", str(scen), "--out", str(out), "--quiet"]) == 0
     assert {p.name for p in out.iterdir()} == {"figure2.png", "timeseries.csv", "metrics.json",
                                                "scenario.toml", "versions.json",
-                                               "command.json"}
+                                               "command.json", ".armsync-manifest.json"}
     m = json.loads((out / "metrics.json").read_text())
     assert set(m) == {"scenario", "status", "t_end_s", "failure", "window_s", "errors",
                       "settling_time_s", "max_abs_joint_torque_Nm", "torque_rating_Nm",

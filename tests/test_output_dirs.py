@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from armsync.atomic import render_atomic
 from armsync.cli import main
 from armsync.outdir import LOCK
 
@@ -37,13 +38,14 @@ def test_a_directory_of_another_run_is_refused_unless_force(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "out"
     assert _run(out) == 0
-    (out / "animation.gif").write_bytes(b"GIF89a stale")  # what `animate` left there
+    # what `animate` left there, written as it writes (listed in the run's manifest)
+    render_atomic([out / "animation.gif"], lambda tmps: tmps[0].write_bytes(b"GIF89a stale"))
     assert main(["theory", "paper", "--out", str(out), "--t-end", "0.5", "--quiet"]) == 2
     assert "holds the outputs of `armsync run paper" in capsys.readouterr().err
     assert (out / "animation.gif").exists()  # nothing touched
     assert main(["theory", "paper", "--out", str(out), "--t-end", "0.5", "--quiet",
                  "--force"]) == 0
-    assert not (out / "animation.gif").exists()  # replaced as a whole
+    assert not (out / "animation.gif").exists()  # every file the manifest lists is replaced
     assert json.loads((out / "command.json").read_text())["argv"][1] == "theory"
     assert (out / "stability.json").exists()
 

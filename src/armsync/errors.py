@@ -1,10 +1,18 @@
-"""The one exception type for bad input: the command line turns it into exit status 2.
+"""The exception types a command reports without a traceback.
 
-Anything else that goes wrong is a bug, and the command line says so with a traceback
-(exit status 1) instead of passing it off as the user's mistake.
+:class:`InputError` is bad input (exit status 2); :class:`Stopped` a command stopped by
+its environment (exit status 3), :class:`NoSpace` among them. Anything else that goes
+wrong is a bug, and the command line says so with a traceback (exit status 1) instead of
+passing it off as the user's mistake.
 """
 
 from __future__ import annotations
+
+import errno
+
+#: The ``errno`` values of a write that found no room: a full disk, a full quota, a file
+#: past the size limit (``RLIMIT_FSIZE``; Python ignores ``SIGXFSZ``, so the write fails).
+NO_SPACE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
 
 
 class InputError(ValueError):
@@ -12,11 +20,23 @@ class InputError(ValueError):
 
 
 class Stopped(RuntimeError):
-    """A command stopped by its environment (a killed worker process).
+    """A command stopped by its environment (a killed worker process, a full disk).
 
     Neither the input nor a bug: the command line reports it with exit status 3, and what
     was done is kept.
     """
+
+
+class NoSpace(Stopped):
+    """An output file could not be written for lack of room (:data:`NO_SPACE_ERRNOS`).
+
+    The message names the file; the files written before it are kept.
+    """
+
+
+def no_space(exc: BaseException) -> bool:
+    """Whether ``exc`` is an ``OSError`` of a write that found no room."""
+    return isinstance(exc, OSError) and exc.errno in NO_SPACE_ERRNOS
 
 
 class Interrupted(KeyboardInterrupt):

@@ -5,13 +5,14 @@ from __future__ import annotations
 import io
 import json
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from armsync.analysis.metrics import compute_metrics
 from armsync.atomic import write_text_atomic
-from armsync.errors import InputError
+from armsync.errors import InputError, NoSpace
 from armsync.models.base import Array
 from armsync.plots import figure2, save_figure
 from armsync.result import Result
@@ -134,37 +135,55 @@ def write_timeseries(result: Result, directory: Path, timeseries: str = "csv"
     if timeseries not in TIMESERIES_FORMATS:
         raise InputError(f"timeseries: expected one of {', '.join(TIMESERIES_FORMATS)}, "
                          f"got {timeseries!r}")
-    paths = {}
-    for fmt in TIMESERIES_FORMATS[timeseries]:
-        if fmt == "csv":
-            paths["timeseries"] = write_text_atomic(directory / "timeseries.csv",
-                                                    timeseries_csv(result))
-        else:
-            cols = _columns(result)
-            paths["timeseries_parquet"] = write_parquet(
-                directory / "timeseries.parquet", [c.name for c in cols], _table(result),
-                [c.unit for c in cols])
+    cols = _columns(result)
+    writers = {
+        "csv": lambda: {"timeseries": write_text_atomic(directory / "timeseries.csv",
+                                                        timeseries_csv(result))},
+        "parquet": lambda: {"timeseries_parquet": write_parquet(
+            directory / "timeseries.parquet", [c.name for c in cols], _table(result),
+            [c.unit for c in cols])},
+    }
+    return _write_each([writers[fmt] for fmt in TIMESERIES_FORMATS[timeseries]])
+
+
+def _write_each(writers: list[Callable[[], dict[str, Path]]]) -> dict[str, Path]:
+    """The paths each writer returns; on a full disk the next ones are still tried.
+
+    So that the files that fit are kept; then the first :class:`~armsync.errors.NoSpace`
+    is raised.
+    """
+    paths: dict[str, Path] = {}
+    full: NoSpace | None = None
+    for write in writers:
+        try:
+            paths.update(write())
+        except NoSpace as exc:
+            full = full or exc
+    if full is not None:
+        raise full
     return paths
 
 
 def save_result(result: Result, directory: str | Path, *, timeseries: str = "csv"
                 ) -> dict[str, Path]:
-    """Write ``figure2.png``, the time series, ``metrics.json``, ``scenario.toml``.
+    """Write the time series, ``metrics.json``, ``scenario.toml``, ``figure2.png``.
 
     ``timeseries`` is ``"csv"`` (``timeseries.csv``), ``"parquet"``
-    (``timeseries.parquet``) or ``"both"``.
+    (``timeseries.parquet``) or ``"both"``. On a full disk every file is still tried, so
+    that those that fit are kept (:func:`_write_each`).
     """
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     metrics = compute_metrics(result)
     metrics_doc = dict(metrics)
-    paths = {
-        **write_timeseries(result, directory, timeseries),
-        "metrics": write_text_atomic(directory / "metrics.json",
-                                     json.dumps(metrics_doc, indent=2) + "\n"),
-        "scenario": write_text_atomic(directory / "scenario.toml", to_toml(result.scenario)),
-        "versions": write_text_atomic(directory / "versions.json",
-                                      json.dumps(result.versions, indent=2) + "\n"),
-        "figure2": save_figure(figure2(result), directory / "figure2.png"),
-    }
-    return paths
+    writers: list[Callable[[], dict[str, Path]]] = [
+        lambda: write_timeseries(result, directory, timeseries),
+        lambda: {"metrics": write_text_atomic(directory / "metrics.json",
+                                              json.dumps(metrics_doc, indent=2) + "\n")},
+        lambda: {"scenario": write_text_atomic(directory / "scenario.toml",
+                                               to_toml(result.scenario))},
+        lambda: {"versions": write_text_atomic(directory / "versions.json",
+                                               json.dumps(result.versions, indent=2) + "\n")},
+        lambda: {"figure2": save_figure(figure2(result), directory / "figure2.png")},
+    ]
+    return _write_each(writers)

@@ -40,7 +40,7 @@ from typing import Any, overload
 
 import numpy as np
 
-from armsync.atomic import write_text_atomic
+from armsync.atomic import register, write_text_atomic
 from armsync.scenario import ScenarioError, from_dict, resolve
 from armsync.sweep_spec import Combinations, SweepError, _check_key, _set, combinations, table
 from armsync.sweep_table import summary, table_rows, write_table
@@ -294,6 +294,7 @@ def run_sweep(sweep: Sweep, out: Path, *, workers: int = 1, scheduler: str | Non
     import pyarrow.parquet as pq
 
     out.mkdir(parents=True, exist_ok=True)
+    register(out / "points")  # listed in out's manifest (armsync.atomic), as runs/ below
     (out / "points").mkdir(exist_ok=True)
     meta = out / "sweep.json"
     for debris in (out / "points").glob(".*.tmp"):  # a write cut short by a kill
@@ -313,6 +314,8 @@ def run_sweep(sweep: Sweep, out: Path, *, workers: int = 1, scheduler: str | Non
                                             "points": len(sweep.points)}, indent=2) + "\n")
     n_todo, todo = _pending(sweep, out)
     keep = str(out / "runs") if keep_results else None
+    if keep:  # written by the workers: listed here, by the process that claimed out
+        register(Path(keep))
     from armsync.progress import count_bar
 
     failed = 0
