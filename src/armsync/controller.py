@@ -14,7 +14,10 @@ returns a fresh torque array, always finite (or raises :class:`NonFiniteCommand`
 inputs are checked once, here: ``t`` finite and never decreasing, every vector of the
 arms' size; a bad one raises :class:`ControllerInputError` naming it. For two-link arms
 the step is one compiled (numba) call; other arms use the numpy implementation of the
-same laws.
+same laws. A singular follower or virtual-manipulator configuration (singularity measure
+below ``simulation.singular_threshold``) enters the safe mode before any law runs, on
+every backend. A refused call (:class:`ControllerInputError`, :class:`NonFiniteCommand`)
+changes no state.
 The sampled-data simulator drives this same object (or, for two-link arms, the same
 compiled step inside its compiled loop). The ``oracle-ff`` law needs the true leader
 velocity, which a real controller does not have; :meth:`step` rejects it.
@@ -37,12 +40,27 @@ from armsync.config import Scenario
 from armsync.config_redundancy import virtual_start
 from armsync.control.params import follower_params, initial_virtual_state
 from armsync.control.safety import REASONS, new_watchdog
-from armsync.control.sync import DIAGNOSTICS, NON_FINITE, make_follower_side
+from armsync.control.sync import (
+    DIAGNOSTICS,
+    NON_FINITE,
+    make_command,
+    make_follower_side,
+    make_singularity_check,
+)
 from armsync.errors import InputError
-from armsync.models.base import Array, arm_dynamics, arm_kinematics, coordinate_count
+from armsync.models.base import (
+    Array,
+    arm_dynamics,
+    arm_kinematics,
+    arm_singularity,
+    coordinate_count,
+)
 
-#: The controller sample and command of the numpy path, for any pair of ArmModel objects.
-_, numpy_controller_step, numpy_command = make_follower_side(arm_kinematics, arm_dynamics)
+#: The controller sample, command and singularity check of the numpy path, for any pair
+#: of ArmModel objects.
+_, numpy_controller_step, _ = make_follower_side(arm_kinematics, arm_dynamics)
+numpy_command = make_command(arm_dynamics, numpy_controller_step, arm_singularity)
+numpy_singular = make_singularity_check(arm_singularity)
 
 __all__ = ["DIAGNOSTICS", "Backend", "ControllerInputError", "NonFiniteCommand",
            "SyncController", "resolve_backend"]
@@ -56,15 +74,25 @@ class ControllerInputError(InputError):
     """An argument of :meth:`SyncController.command` is invalid; the message names it."""
 
 
-def _vector(name: str, value: Any, n: int) -> Array:
-    """``value`` as a float array of shape ``(n,)`` (NaN allowed: a missing measurement)."""
+def _vector(name: str, value: Any, n: int, finite: bool = False) -> Array:
+    """``value`` as a float array of shape ``(n,)``, NaN allowed unless ``finite``.
+
+    NaN is a missing measurement. Complex, boolean or text entries are refused, not
+    converted (a complex number's imaginary part is never dropped).
+    """
     try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ControllerInputError(f"{name}: expected {n} numbers, got {value!r}") from None
+        raw = np.asarray(value)
+        if raw.dtype.kind not in "iufO":  # complex (its imaginary part), bool, text
+            raise TypeError
+        arr = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise ControllerInputError(f"{name}: expected {n} numbers (real), got {value!r}"
+                                   ) from None
     if arr.shape != (n,):
         raise ControllerInputError(f"{name}: expected {n} numbers (shape ({n},)), got shape "
                                    f"{arr.shape}")
+    if finite and not np.all(np.isfinite(arr)):
+        raise ControllerInputError(f"{name}: expected {n} numbers (finite), got {arr.tolist()}")
     return arr
 
 
@@ -99,23 +127,36 @@ class SyncController:
         self.n_m, self.m, self.n = (scenario.leader.n, coordinate_count(scenario.leader),
                                     scenario.follower.n)
         self.params = follower_params(scenario)  # the named record the laws read
-        self._D = np.zeros((len(DIAGNOSTICS), self.n))  # rows of m components use the head
-        self._tau = self._D[0]  # a view: written in place by every step
+        self._threshold = scenario.simulation.singular_threshold
+        # the state records and the diagnostics are views of one buffer, so that a refused
+        # call is undone by one copy (:meth:`_undo`)
+        S = initial_virtual_state(self.params, np.zeros(self.n_m), np.zeros(self.m))
+        W = new_watchdog(self.n_m, 0, self.n)
+        sizes = [-(-a.nbytes // 8) * 8 for a in (S, W)]
+        self._blob = np.zeros(sum(sizes) + len(DIAGNOSTICS) * self.n * 8, np.uint8)
+        self._saved = self._blob.copy()
+        self.state = self._blob[:S.nbytes].view(S.dtype)  # the record the step advances
+        self.watch = self._blob[sizes[0]:sizes[0] + W.nbytes].view(W.dtype)
+        self._D = self._blob[sum(sizes):].view(np.float64).reshape(len(DIAGNOSTICS), self.n)
+        self._tau = self._D[0]  # a view: written in place by every step (rows of m: the head)
         self._zero_m, self._zero_x = np.zeros(self.n_m), np.zeros(self.m)
         lead, fol = scenario.leader, scenario.controller_follower  # the model it believes
         self._c_m: Any = lead
         self._c: Any = fol
+        self._singular_fn: Any = _on_elements(numpy_singular, 1)
         if self.backend == "numba":
             from armsync.fast import planar2
 
             self._c_m, self._c = lead.coeffs, fol.coeffs  # type: ignore[attr-defined]
             self._step_fn: Any = planar2.controller_step
             self._command_fn: Any = planar2.command
+            self._singular_fn = planar2.singular_reason
         elif self.backend == "fused":
             from armsync.fast import pose
 
             self._step_fn = _on_elements(pose.controller_step, 2)
             self._command_fn = pose.command
+            self._singular_fn = pose.singular_check
         else:
             self._step_fn = _on_elements(numpy_controller_step, 2)
             self._command_fn = _on_elements(numpy_command, 3)
@@ -125,19 +166,20 @@ class SyncController:
     def reset(self, q_v: Array | None = None, z: Array | None = None) -> None:
         """Restart from ``q_v`` (default: IK of the scenario's ``x_v(0)``) and ``z``.
 
-        Also leaves safe mode and clears the counters and events.
+        Also leaves safe mode and clears the counters and events. A ``q_v`` or ``z`` of
+        the wrong size or not finite raises :class:`ControllerInputError` (nothing reset).
         """
         sc = self.scenario
         qv = (virtual_start(sc) if q_v is None
-              else np.asarray(q_v, dtype=float))
-        zz = np.asarray(sc.initial.z if z is None else z, dtype=float)
-        self.state = initial_virtual_state(self.params, qv, zz)  # the record the step advances
+              else _vector("q_v", q_v, self.n_m, finite=True))
+        zz = _vector("z", sc.initial.z if z is None else z, self.m, finite=True)
+        self.state[...] = initial_virtual_state(self.params, qv, zz)
         safety = sc.safety
         # the samples that fit in the timeout at the controller's rate, and one more: the
         # clock's own rule always comes first when the clock runs
         self._max_missed = math.floor(safety.leader_timeout_s * sc.simulation.sample_rate_hz
                                       + 1e-9) + 1
-        self.watch = new_watchdog(self.n_m, self._max_missed, self.n)
+        self.watch[...] = new_watchdog(self.n_m, self._max_missed, self.n)
         self.events: list[dict[str, object]] = []
 
     @property
@@ -189,15 +231,20 @@ class SyncController:
         finite). Safe mode begins, latched until :meth:`reset` and recorded in
         :attr:`events`, after ``safety.leader_timeout_s`` without a valid sample (from
         the first call if none came), after more consecutive missing samples than that
-        time holds at the controller's rate (a stuck clock), or when the controller was
-        not called for that long. A non-finite torque raises :class:`NonFiniteCommand`
-        and is never returned; the array returned is fresh (later calls do not change it).
+        time holds at the controller's rate (a stuck clock), when the controller was
+        not called for that long, or, before the laws run, when the measured ``q`` or
+        the virtual manipulator's ``q_v`` is singular (the arm's singularity measure
+        below ``simulation.singular_threshold``). A non-finite torque raises
+        :class:`NonFiniteCommand` and is never returned; the array returned is fresh
+        (later calls do not change it). A refused call changes no state.
 
         Raises
         ------
         ControllerInputError
-            ``t`` not a finite number or earlier than the last call's; a vector of the
-            wrong size or not numbers.
+            ``t`` not a finite real number or earlier than the last call's; a vector of
+            the wrong size or not real numbers.
+        NonFiniteCommand
+            The torque is not finite (the laws', or no finite ``q`` was ever measured).
         """
         t = self._check_time(t)
         n = self.n
@@ -205,33 +252,48 @@ class SyncController:
         q, dq = _vector("q", q, n), _vector("dq", dq, n)
         v = self._zero_x if dx_m is None else _vector("dx_m", dx_m, self.m)
         safety = self.scenario.safety
+        self._saved[:] = self._blob  # what a refused call goes back to
         try:
             code, entered = self._command_fn(
                 self.params, self.state, self.watch, t, self._c_m, self._c, qm,
                 q_m is not None, q, dq, v, safety.leader_timeout_s, safety.stop_damping,
-                self._D)
+                self._threshold, self._D)
         except (ValueError, OverflowError, ZeroDivisionError):
             # the numpy path's math functions refuse inf where compiled code gives NaN
             if np.all(np.isfinite(q)) and np.all(np.isfinite(dq)):
+                self._undo()
                 raise  # finite input: a real bug, not a measurement
             code, entered = NON_FINITE, False
             self._D[0] = np.nan
-        if entered:
-            reason = REASONS[int(self.watch[0]["reason"])].format(
-                timeout=safety.leader_timeout_s, calls=self._max_missed)
-            self.events.append({"t_s": t, "event": "safe-mode", "reason": reason})
         if code == NON_FINITE:
-            raise NonFiniteCommand(f"step {self.steps} at t = {t:.6g} s: non-finite torque "
-                                   f"{self._tau.tolist()} for q = {q.tolist()}, "
-                                   f"dq = {dq.tolist()}, "
-                                   f"q_m = {self.watch[0]['last_qm'].tolist()}")
+            message = (f"step {self.steps} at t = {t:.6g} s: non-finite torque "
+                       f"{self._tau.tolist()} for q = {q.tolist()}, dq = {dq.tolist()}, "
+                       f"q_m = {self.watch[0]['last_qm'].tolist()}")
+            self._undo()
+            raise NonFiniteCommand(message)
+        if entered:
+            self.events.append({"t_s": t, "event": "safe-mode",
+                                "reason": self._reason(int(self.watch[0]["reason"]))})
         return self._tau.copy()
+
+    def _undo(self) -> None:
+        """Back to the state before this call (a refused call changes nothing)."""
+        self._blob[:] = self._saved
+
+    def _reason(self, code: int) -> str:
+        """The text of :data:`~armsync.control.safety.REASONS` ``[code]`` for this scenario."""
+        safety = self.scenario.safety
+        return REASONS[code].format(timeout=safety.leader_timeout_s, calls=self._max_missed,
+                                    threshold=self._threshold)
 
     def _check_time(self, t: Any) -> float:
         """``t`` as a finite float, not before the last call's."""
         if isinstance(t, bool) or not isinstance(t, int | float | np.floating | np.integer):
             raise ControllerInputError(f"t: expected a time in seconds, got {t!r}")
-        t = float(t)
+        try:
+            t = float(t)
+        except OverflowError:  # an int beyond the float range
+            raise ControllerInputError(f"t: must be finite, got {t!r}") from None
         if not math.isfinite(t):
             raise ControllerInputError(f"t: must be finite, got {t!r}")
         last = float(self.watch[0]["last_t"])
@@ -257,12 +319,24 @@ class SyncController:
         ``dx_m`` (the true leader velocity) is read only by the ``oracle-ff`` law, which
         exists for simulation diagnosis. Returns a copy of :attr:`last` ``["tau"]``, which
         may be non-finite (no safety layer here). The arguments are checked as in
-        :meth:`command`.
+        :meth:`command`; a singular ``q`` or ``q_v`` (as in :meth:`command`) raises
+        :class:`NonFiniteCommand` before the laws run. A refused call changes no state.
         """
         t = self._check_time(t)
-        self.watch[0]["last_t"] = t
         n = self.n
-        self._step_fn(self.params, self.state, t, self._c_m, self._c,
-                      _vector("q_m", q_m, self.n_m), _vector("q", q, n), _vector("dq", dq, n),
-                      self._zero_x if dx_m is None else _vector("dx_m", dx_m, self.m), self._D)
+        qm, q, dq = (_vector("q_m", q_m, self.n_m), _vector("q", q, n),
+                     _vector("dq", dq, n))
+        v = self._zero_x if dx_m is None else _vector("dx_m", dx_m, self.m)
+        reason = int(self._singular_fn(self.state, t, self._c_m, self._c, q, self._threshold))
+        if reason != 0:
+            raise NonFiniteCommand(f"t = {t:.6g} s: {self._reason(reason)}: the laws did not "
+                                   f"run, for q = {q.tolist()}, q_v = {self.q_v.tolist()}")
+        self._saved[:] = self._blob
+        try:
+            self.watch[0]["last_t"] = t
+            self._step_fn(self.params, self.state, t, self._c_m, self._c, qm, q, dq, v,
+                          self._D)
+        except BaseException:
+            self._undo()
+            raise
         return self._tau.copy()

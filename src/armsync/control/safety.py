@@ -7,7 +7,9 @@ consecutive samples than fit in ``timeout`` at the controller's rate are missing
 stuck clock), or when the controller was not called for ``timeout`` seconds. Until the
 first valid sample, and in safe mode, the command is ``tau = g(q) - d dq``, a damped
 stop against gravity, at the last finite follower state if the current one is not
-finite. The state is a record (:func:`watchdog_dtype`);
+finite. A singular follower or virtual-manipulator configuration enters the same safe
+mode (:func:`singular_reason`, before any law divides). The state is a record
+(:func:`watchdog_dtype`);
 :class:`armsync.controller.SyncController` and the compiled realistic loop call the
 same functions.
 """
@@ -24,10 +26,16 @@ from armsync.linalg import scale, sub
 from armsync.models.base import Array
 
 #: Why safe mode was entered (``W["reason"]``): no sample for the timeout, too many
-#: consecutive missing samples, no call for the timeout.
+#: consecutive missing samples, no call for the timeout, a singular follower or
+#: virtual-manipulator configuration (:func:`singular_reason`).
 REASONS = {1: "no valid leader sample for more than {timeout:g} s",
            2: "more than {calls} consecutive leader samples missing (a stuck clock?)",
-           3: "the controller was not called for more than {timeout:g} s"}
+           3: "the controller was not called for more than {timeout:g} s",
+           4: "singular follower configuration (singularity measure below {threshold:g})",
+           5: "singular virtual manipulator configuration (singularity measure below "
+              "{threshold:g})"}
+#: The codes of :data:`REASONS` for a singular configuration.
+SINGULAR_FOLLOWER, SINGULAR_VIRTUAL = 4, 5
 
 
 def watchdog_dtype(n: int, n_f: int | None = None) -> np.dtype:
@@ -83,11 +91,36 @@ def watchdog(W: Any, t: float, q_m: Array, present: bool, q: Array, timeout: flo
     since = W["last_valid_t"] if W["has_last"] else W["first_t"]
     reason = (1 if t - since > timeout else 2 if W["run_missed"] > W["max_missed"]
               else 3 if gap > timeout else 0)
-    entered = False
-    if np.isnan(W["safe_since"]) and reason != 0:
-        W["safe_since"], W["reason"] = t, reason
-        entered = True
+    entered = enter_safe_mode(W, t, reason) if reason != 0 else False
     return bool(np.isnan(W["safe_since"]) and W["has_last"]), entered
+
+
+@register_jitable
+def enter_safe_mode(W: Any, t: float, reason: int) -> bool:
+    """Latch safe mode at ``t`` for ``reason`` (:data:`REASONS`) unless already in it.
+
+    Returns whether it was entered at this call.
+    """
+    if not np.isnan(W["safe_since"]):
+        return False
+    W["safe_since"], W["reason"] = t, reason
+    return True
+
+
+@register_jitable
+def singular_reason(measure_q: float, measure_v: float, threshold: float) -> int:
+    """:data:`SINGULAR_FOLLOWER` or :data:`SINGULAR_VIRTUAL`: a measure below ``threshold``.
+
+    ``measure_q``, ``measure_v``: the singularity measures (the arm's
+    ``singularity_measure``) of the measured follower ``q`` and of the virtual
+    manipulator's ``q_v``; 0 when neither is below (a NaN measure is not: a non-finite
+    measurement is the other rules' case).
+    """
+    if measure_q < threshold:
+        return SINGULAR_FOLLOWER
+    if measure_v < threshold:
+        return SINGULAR_VIRTUAL
+    return 0
 
 
 @register_jitable

@@ -15,6 +15,7 @@ References
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -29,7 +30,14 @@ from armsync.control.follower import (
     with_posture,
 )
 from armsync.control.mapping import map_reference
-from armsync.control.safety import all_finite, safe_state, safe_stop_torque, watchdog
+from armsync.control.safety import (
+    all_finite,
+    enter_safe_mode,
+    safe_state,
+    safe_stop_torque,
+    singular_reason,
+    watchdog,
+)
 from armsync.control.virtual import virtual_euler, virtual_law, virtual_posture
 from armsync.linalg import add, fresh, mv, put, scale
 from armsync.models.base import Array, arm_regressor
@@ -167,12 +175,67 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
                           out[9], out[10])
 
     step = controller_step if step_override is None else step_override
+    guarded = make_command(dynamics, step, never_singular)
 
     @register_jitable
     def command(P: Any, S: Any, W: Any, t: float, c_m: Any, c: Any, q_m: Array,
                 present: bool, q: Array, dq: Array, dx_m: Array, timeout: float,
                 damping: float, D: Array) -> tuple[int, bool]:
+        # no singularity check: the simulator stops a singular run itself
+        return guarded(P, S, W, t, c_m, c, q_m, present, q, dq, dx_m, timeout, damping, 0.0,
+                       D)
+
+    return follower_side, controller_step, command
+
+
+@register_jitable
+def never_singular(c: Any, q: Array) -> float:
+    """A singularity measure that never stops: the check of a ``command`` without one."""
+    return math.inf
+
+
+def make_singularity_check(singularity: Callable[..., Any]) -> Callable[..., Any]:
+    """``check(S, t, c_m, c, q, threshold) -> reason`` for arms with this measure.
+
+    ``singularity(c, q) -> float`` is the arms' measure (``singularity_measure``). The
+    reason (:func:`armsync.control.safety.singular_reason`) is that of the measured
+    follower ``q`` and of the virtual manipulator's ``q_v`` at ``t`` (the leader's
+    measure, forward Euler of (10) from the last sample, as the step will take it);
+    ``S`` is not written.
+    """
+
+    @register_jitable
+    def check(S: Any, t: float, c_m: Any, c: Any, q: Array, threshold: float) -> int:
+        return singular_reason(singularity(c, q), singularity(c_m, advance_virtual(S, t)[0]),
+                               threshold)
+
+    return check
+
+
+def make_command(dynamics: Callable[..., Any], step: Callable[..., Any],
+                 singularity: Callable[..., Any]) -> Callable[..., Any]:
+    """The controller sample behind the safety layer, with the singular-configuration stop.
+
+    ``command(P, S, W, t, c_m, c, q_m, present, q, dq, dx_m, timeout, damping, threshold,
+    D) -> (code, entered)``: the watchdog takes the leader sample; when the laws would
+    run and the measure (``singularity(c, q)``, of the follower's ``q`` or of the
+    virtual manipulator's ``q_v``) is below ``threshold`` (``> 0``; ``0`` checks nothing),
+    safe mode is entered before any law divides; then the safe stop, or ``step`` (the
+    sample of :func:`make_follower_side`'s form). The codes are those of
+    :func:`make_follower_side`'s ``command``.
+    """
+    check = make_singularity_check(singularity)
+
+    @register_jitable
+    def command(P: Any, S: Any, W: Any, t: float, c_m: Any, c: Any, q_m: Array,
+                present: bool, q: Array, dq: Array, dx_m: Array, timeout: float,
+                damping: float, threshold: float, D: Array) -> tuple[int, bool]:
         run, entered = watchdog(W, t, q_m, present, q, timeout)
+        if run and threshold > 0.0:
+            reason = check(S, t, c_m, c, q, threshold)
+            if reason != 0:
+                entered = enter_safe_mode(W, t, reason)
+                run = False
         if not run:  # waiting for the first sample, or safe mode
             q_s, dq_s, ok = safe_state(W, q, dq)
             put(D[0], safe_stop_torque(dynamics(c, q_s, dq_s)[6], dq_s, damping))
@@ -180,4 +243,4 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
         step(P, S, t, c_m, c, W["last_qm"], q, dq, dx_m, D)
         return (LAW_RAN if all_finite(D[0]) else NON_FINITE), entered
 
-    return follower_side, controller_step, command
+    return command

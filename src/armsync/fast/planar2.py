@@ -14,6 +14,7 @@ from typing import Any
 
 import numba
 
+from armsync.control.sync import make_command, make_singularity_check
 from armsync.engines.loop import make_loop
 from armsync.engines.realistic_loop import make_realistic
 from armsync.models import planar2 as P2
@@ -24,7 +25,10 @@ _LOOP = make_loop(P2.kinematics, P2.terms, P2.joint_terms, P2.singularity_measur
                   regressor=P2.regressor)
 _rhs, _signals_at, _sampled = _LOOP.rhs, _LOOP.signals_at, _LOOP.sampled_loop
 _recorded = _LOOP.recorded_loop
-_step, _command, _rk4 = _LOOP.controller_step, _LOOP.command, _LOOP.plant_rk4
+_step, _rk4 = _LOOP.controller_step, _LOOP.plant_rk4
+#: the embeddable controller's sample: the loop's step, the singular-configuration stop
+_command = make_command(P2.terms, _step, P2.singularity_measure)
+_singular = make_singularity_check(P2.singularity_measure)
 
 
 @jit
@@ -63,10 +67,20 @@ def controller_step(PF, S, t, c_m, c, q_m, q, dq, dx_m, D):  # noqa: ANN001, ANN
 
 
 @jit
-def command(PF, S, W, t, c_m, c, q_m, present, q, dq, dx_m, timeout, damping, D):  # noqa: ANN001, ANN201, E501
-    """One sample behind the safety layer; returns ``(code, entered safe mode)``."""
+def command(PF, S, W, t, c_m, c, q_m, present, q, dq, dx_m, timeout, damping, threshold, D):  # noqa: ANN001, ANN201, E501
+    """One sample behind the safety layer; returns ``(code, entered safe mode)``.
+
+    :func:`armsync.control.sync.make_command`'s: a singularity measure below
+    ``threshold`` enters safe mode before the laws run.
+    """
     return _command(PF[0], S[0], W[0], t, c_m, c, q_m, present, q, dq, dx_m, timeout, damping,
-                    D)
+                    threshold, D)
+
+
+@jit
+def singular_reason(S, t, c_m, c, q, threshold):  # noqa: ANN001, ANN201
+    """Why ``q`` or ``q_v(t)`` is singular (:data:`armsync.control.safety.REASONS`), or 0."""
+    return _singular(S[0], t, c_m, c, q, threshold)
 
 
 @jit

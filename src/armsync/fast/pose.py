@@ -16,7 +16,14 @@ import numba
 import numpy as np
 from numba.extending import register_jitable
 
-from armsync.control.safety import all_finite, safe_state, safe_stop_torque, watchdog
+from armsync.control.safety import (
+    all_finite,
+    enter_safe_mode,
+    safe_state,
+    safe_stop_torque,
+    singular_reason,
+    watchdog,
+)
 from armsync.control.sync import (
     LAW_RAN,
     NON_FINITE,
@@ -85,13 +92,57 @@ def command_begin(S, W, t, q_m, present, q, timeout, q_v_out):  # noqa: ANN001, 
     return run, entered
 
 
+@register_jitable
+def pose_singularity_measure(J6, H, R_ref):  # noqa: ANN001, ANN201
+    """A pose arm's singularity measure from its Jacobian ``J6`` and placement ``H``.
+
+    ``min(sigma_min(J6), |cos beta|)``, ``beta`` the pitch of the pose coordinates
+    (:meth:`armsync.models.pinocchio_arm.PinocchioArm.singularity_measure` for
+    ``pose-zyx``, from the terms one sample computes anyway).
+    """
+    s = np.linalg.svd(np.ascontiguousarray(J6))[1][-1]  # numba: no compute_uv
+    return min(s, abs(np.cos(pose_of(H, R_ref)[4])))
+
+
 @jit
-def command_end(PF, S, t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, armature, C, F, g,  # noqa: ANN001, ANN201, E501
-                dq, dx_m, D):
-    """:func:`_terms_step` on record arrays; whether the torque is finite."""
+def command_end(PF, S, W, t, threshold, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M,  # noqa: ANN001, ANN201, E501
+                armature, C, F, g, dq, dx_m, D):
+    """The singular-configuration stop, then :func:`_terms_step` on record arrays.
+
+    Returns :data:`~armsync.control.sync.SAFE_STOP` when the follower's ``q`` or the
+    virtual manipulator's ``q_v`` is singular (safe mode entered in ``W``, nothing else
+    written), else :data:`~armsync.control.sync.LAW_RAN` or ``NON_FINITE``.
+    """
+    if threshold > 0.0:  # 0 checks nothing
+        reason = singular_reason(pose_singularity_measure(J6, H, R_ref),
+                                 pose_singularity_measure(J6_v, H_v, R_ref_m), threshold)
+        if reason != 0:
+            enter_safe_mode(W[0], t, reason)
+            return SAFE_STOP
     _terms_step(PF[0], S[0], t, R_ref_m, R_ref, H_m, H_v, J6_v, H, J6, dJ6, M, armature, C, F,
                 g, dq, dx_m, D)
-    return all_finite(D[0])
+    return LAW_RAN if all_finite(D[0]) else NON_FINITE
+
+
+@jit
+def _pose_reason(J6, H, R_ref, J6_v, H_v, R_ref_m, threshold):  # noqa: ANN001, ANN202
+    return singular_reason(pose_singularity_measure(J6, H, R_ref),
+                           pose_singularity_measure(J6_v, H_v, R_ref_m), threshold)
+
+
+def singular_check(S: Any, t: float, lead: Any, fol: Any, q: Array, threshold: float) -> int:
+    """Why ``q`` or ``q_v(t)`` is singular (:data:`armsync.control.safety.REASONS`), or 0.
+
+    The check of :func:`command_end` for a call without the laws' terms (``law_step``):
+    two Pinocchio calls and the measures compiled. ``S`` is a one-element record array.
+    """
+    q_v = np.empty(len(q))
+    virtual_position(S[0], t, q_v)
+    H_v, J6_v = lead.raw_placement_jacobian(q_v)
+    H, J6 = fol.raw_placement_jacobian(q)
+    reason: Any = _pose_reason
+    return int(reason(np.asarray(J6), np.asarray(H), fol.reference_rotation, np.asarray(J6_v),
+                      np.asarray(H_v), lead.reference_rotation, threshold))
 
 
 def _pinocchio_terms(lead: Any, fol: Any, q_m: Array, q_v: Array, q: Array, dq: Array
@@ -120,25 +171,28 @@ def controller_step(P: Any, s: Any, t: float, lead: Any, fol: Any, q_m: Array, q
 
 
 def command(P: Any, S: Any, W: Any, t: float, lead: Any, fol: Any, q_m: Array, present: bool,
-            q: Array, dq: Array, dx_m: Array, timeout: float, damping: float, D: Array
-            ) -> tuple[int, bool]:
-    """``command`` of :func:`armsync.control.sync.make_follower_side` for 6-DOF pose arms.
+            q: Array, dq: Array, dx_m: Array, timeout: float, damping: float,
+            threshold: float, D: Array) -> tuple[int, bool]:
+    """:func:`armsync.control.sync.make_command`'s ``command`` for 6-DOF pose arms.
 
     ``P``, ``S``, ``W`` are one-element record arrays. Two compiled calls around the
-    fewest Pinocchio calls: the watchdog and ``q_v(t)``, then the laws and the check (the
-    same sequence as the composed ``command``, with the Pinocchio calls in between).
+    fewest Pinocchio calls: the watchdog and ``q_v(t)``, then the singular-configuration
+    stop, the laws and the check (the same sequence as the composed ``command``, with the
+    Pinocchio calls in between).
     """
     q_v = np.empty(len(q))
     run, entered = command_begin(S, W, t, q_m, present, q, timeout, q_v)
-    if not run:  # waiting for the first sample, or safe mode
-        q_s, dq_s, ok = safe_state(W[0], q, dq)
-        g = fol.gravity(q_s) if ok else np.full(len(q), np.nan)
-        put(D[0], safe_stop_torque(g, dq_s, damping))
-        return (SAFE_STOP if ok and all_finite(D[0]) else NON_FINITE), entered
-    terms = _pinocchio_terms(lead, fol, W[0]["last_qm"], q_v, q, dq)
-    end: Any = command_end
-    ok = end(P, S, t, *terms, dq, dx_m, D)
-    return (LAW_RAN if ok else NON_FINITE), entered
+    if run:
+        terms = _pinocchio_terms(lead, fol, W[0]["last_qm"], q_v, q, dq)
+        end: Any = command_end
+        code = end(P, S, W, t, threshold, *terms, dq, dx_m, D)
+        if code != SAFE_STOP:
+            return code, entered
+        entered = True  # a singular configuration: safe mode begins here
+    q_s, dq_s, ok = safe_state(W[0], q, dq)  # waiting for the first sample, or safe mode
+    g = fol.gravity(q_s) if ok else np.full(len(q), np.nan)
+    put(D[0], safe_stop_torque(g, dq_s, damping))
+    return (SAFE_STOP if ok and all_finite(D[0]) else NON_FINITE), entered
 
 
 @jit
