@@ -81,7 +81,7 @@ def test_non_numeric_cell_names_row_and_column(tmp_path: Path) -> None:
 
 
 def test_values_beyond_the_joint_limits_are_refused(tmp_path: Path) -> None:
-    csv = "t,q1,q2\n0,-0.9,2.4\n0.001,-0.9,2.4\n0.002,-0.9,2.5\n"
+    csv = "t,q1,q2\n0,-0.9,2.4\n0.1,-0.9,2.4\n0.2,-0.9,2.5\n"  # 1 rad/s at most
     path = _scenario(tmp_path, csv, extra="[leader]\nq2_max = 2.45")
     msg = _error(path)
     assert "row 3 (line 4)" in msg and "column 'q2'" in msg and "joint limits" in msg
@@ -241,7 +241,8 @@ def test_a_gap_longer_than_the_watchdog_is_an_event(tmp_path: Path) -> None:
     two = "[simulation]\nt_end = 2.0"  # (paper-recorded's base, paper, sets 30 s)
     res = simulate(load_scenario(_scenario(tmp_path, csv, extra=two)))
     assert res.status == "ok" and res.t[-1] == pytest.approx(2.0)
-    (event,) = res.hardware["events"]
+    safe, event = res.hardware["events"]  # the held sample goes stale: the watchdog's
+    assert safe["event"] == "safe-mode" and 0.999 < safe["t_s"] <= 0.999 + 0.021 + 1e-9
     assert event["event"] == "leader-gap" and event["t_s"] == pytest.approx(0.999)
     assert event["duration_s"] == pytest.approx(0.102)
     # the realistic engine: missing rows there; its watchdog stops the follower (safe mode)

@@ -7,38 +7,45 @@ field and the option that set it.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from typing import Any
 
 from armsync.config import Scenario
 from armsync.errors import InputError
 
-_OPTION_OF = {"simulation.t_end": "--t-end", "simulation.sample_rate_hz": "--rate",
-              "simulation.mode": "--mode", "follower_control.law": "--follower"}
+#: The command-line options that set a scenario field, by the field.
+OPTION_OF = {"simulation.t_end": "--t-end", "simulation.sample_rate_hz": "--rate",
+             "simulation.mode": "--mode", "follower_control.law": "--follower"}
 
 
-def _with_overrides(sc: Scenario, mode: str | None, rate: float | None,
-                    law: str | None = None, t_end: float | None = None) -> Scenario:
-    """``sc`` with the command-line overrides; an invalid one is an :class:`InputError`."""
+def _scenario(args: argparse.Namespace, mode: str | None = None, rate: float | None = None,
+              law: str | None = None, t_end: float | None = None) -> Scenario:
+    """The scenario of ``args`` with every override applied, then validated once.
+
+    The ``--set TABLE.FIELD=VALUE`` items of ``args.set``, then the options ``mode``,
+    ``rate``, ``law`` (``--follower``) and ``t_end`` (``None``: not given) go into the raw
+    table before the :class:`Scenario` is built, so that no check sees a half-applied
+    command line (``--mode sampled --set follower_control.law="adaptive"``). An invalid
+    field is an :class:`InputError` naming it, and the option that set it.
+    """
+    from armsync.scenario import from_dict, resolve
+
+    raw = with_sets(resolve(args.scenario), args.set)
+    given = {"simulation.mode": mode, "simulation.sample_rate_hz": rate,
+             "follower_control.law": law, "simulation.t_end": t_end}
+    for key, value in given.items():
+        if value is not None:
+            table, name = key.split(".")
+            raw[table] = {**(raw.get(table) or {}), name: value}
     try:
-        return _overridden(sc, mode, rate, law, t_end)
-    except ValueError as exc:
+        return from_dict(raw)
+    except InputError as exc:
         msg = str(exc)
-        given = {"simulation.t_end": t_end, "simulation.sample_rate_hz": rate,
-                 "simulation.mode": mode, "follower_control.law": law}
         named = msg.split(":", 1)[0]
-        options = [option for field, option in _OPTION_OF.items()
+        options = [option for field, option in OPTION_OF.items()
                    if given[field] is not None and field in named]
         if options:
             msg += f" (set by {' and '.join(options)} on the command line)"
         raise InputError(msg) from None
-
-
-def _scenario(args: argparse.Namespace) -> Scenario:
-    """The scenario of ``args``, with its ``--set TABLE.FIELD=VALUE`` overrides."""
-    from armsync.scenario import from_dict, resolve
-
-    return from_dict(with_sets(resolve(args.scenario), args.set))
 
 
 def with_sets(raw: dict[str, Any], items: list[str]) -> dict[str, Any]:
@@ -57,18 +64,3 @@ def with_sets(raw: dict[str, Any], items: list[str]) -> dict[str, Any]:
             value = text  # a bare word: a string (drive=torque)
         _set(raw, key.strip(), value)
     return raw
-
-
-def _overridden(sc: Scenario, mode: str | None, rate: float | None, law: str | None,
-                t_end: float | None) -> Scenario:
-    if law is not None:
-        sc = dataclasses.replace(sc, follower_control=dataclasses.replace(
-            sc.follower_control, law=law))  # type: ignore[arg-type]
-    sim = sc.simulation
-    if mode is not None:
-        sim = dataclasses.replace(sim, mode=mode)  # type: ignore[arg-type]
-    if rate is not None:
-        sim = dataclasses.replace(sim, sample_rate_hz=rate)
-    if t_end is not None:
-        sim = dataclasses.replace(sim, t_end=t_end)
-    return dataclasses.replace(sc, simulation=sim)

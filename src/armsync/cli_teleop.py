@@ -62,11 +62,15 @@ def teleop(args: argparse.Namespace, run: Callable[[argparse.Namespace], int]) -
     from armsync import teleop as tp
     from armsync.atomic import write_text_atomic
     from armsync.cli_scenario import with_sets
+    from armsync.recording.hold import gap_events
     from armsync.scenario import from_dict
 
     options = {k: getattr(args, k) for k in RECORDING_OPTIONS}
+    rec_sets = [item for item in args.set  # before the recording is read (range_deg)
+                if item.partition("=")[0].strip().startswith("leader.recording.")]
+    keys = with_sets({"leader": {"recording": {}}}, rec_sets)["leader"]["recording"]
     recording = tp.recording_table(Path(args.recording), fmt=args.format, units=args.units,
-                                   joints=args.joints, **options)
+                                   joints=args.joints, keys=keys, **options)
     lead, foll = tp.sources(args.leader, args.follower)
     raw = with_sets(tp.preset_scenario(args.leader, args.follower, recording), args.set)
     leader, follower = tp.arm_model(raw, "leader"), tp.arm_model(raw, "follower")
@@ -82,7 +86,13 @@ def teleop(args: argparse.Namespace, run: Callable[[argparse.Namespace], int]) -
         print(f"teleop: {len(rec.data.t)} samples over {rec.data.duration:.3f} s from "
               f"{rec.data.source} ({rec.format}); leader {lead.describe()}, follower "
               f"{foll.describe()}; mapping scale {_numbers(m.scale)}, offset "
-              f"[{_numbers(m.offset)}] m")
+              f"[{', '.join(f'{v:.4g}' for v in m.offset)}] m")
+        for gap in gap_events(rec.data.t, rec.data.q, sc.safety.leader_timeout_s,
+                              sc.simulation.t_end):
+            print(f"teleop: no leader sample for {gap['duration_s']:.6g} s after t = "
+                  f"{gap['t_s']:.6g} s (a gap in the recording, longer than "
+                  f"safety.leader_timeout_s = {sc.safety.leader_timeout_s:g} s): the "
+                  "watchdog holds the follower in safe mode from there (docs/faults.md)")
     path = Path(args.out) / "scenario.toml"
     write_text_atomic(path, head + tomli_w.dumps(raw))
     status = run(argparse.Namespace(
@@ -94,7 +104,7 @@ def teleop(args: argparse.Namespace, run: Callable[[argparse.Namespace], int]) -
 
 
 def _numbers(values: tuple[float, ...]) -> str:
-    """``1.2`` for equal values, else ``-0.34, 0.26``."""
+    """``1.2`` for equal values (a scale), else ``-0.34, 0.26``."""
     if len(set(values)) == 1:
         return f"{values[0]:.4g}"
     return ", ".join(f"{v:.4g}" for v in values)

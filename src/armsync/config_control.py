@@ -122,7 +122,7 @@ class AdaptationSettings:
         """``Gamma`` (diagonal, ``p x p``) for the model's ``theta_0`` and its groups."""
         p, k = theta0.size, np.size(self.gamma)
         if k == 3 and p != 3:
-            gam = np.asarray(self.gamma, dtype=float)[group]
+            gam = np.asarray(self.gamma, dtype=float)[np.asarray(group, dtype=np.intp)]
         elif k in (1, p):
             gam = np.broadcast_to(np.asarray(self.gamma, dtype=float), (p,))
         else:

@@ -22,7 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from armsync.models.base import Array, coordinate_count
+from armsync.config_leader import joint_limits
+from armsync.models.base import ArmModel, Array, coordinate_count
+
+#: The plausible range [rad] of a joint without limits: one turn either way of zero.
+UNLIMITED_RANGE = 2.0 * math.pi
 
 
 def _nonneg(value: Any, name: str) -> float:
@@ -69,6 +73,16 @@ class NullspaceSettings:
     def posture_of(self, q0: Array) -> Array:
         """The posture held: :attr:`posture`, or ``q0`` (the follower's initial joints)."""
         return np.asarray(q0 if self.posture is None else self.posture, dtype=float)
+
+
+def joint_range(arm: ArmModel) -> tuple[Array, Array]:
+    """``(lower, upper)`` [rad]: the arm's joint limits, ``-+UNLIMITED_RANGE`` where none.
+
+    What a joint position may plausibly be: a null-space posture, a recorded sample.
+    """
+    lo, hi = joint_limits(arm)
+    return (np.where(np.isfinite(lo), lo, -UNLIMITED_RANGE),
+            np.where(np.isfinite(hi), hi, UNLIMITED_RANGE))
 
 
 def square(sc: Any) -> bool:
@@ -122,6 +136,15 @@ def check_dimensions(sc: Any) -> None:
     if posture is not None and len(posture) != sc.follower.n:
         raise ValueError(f"follower_control.nullspace.posture: expected {sc.follower.n} "
                          f"joint positions, got {len(posture)}")
+    if posture is not None:
+        lo, hi = joint_range(sc.follower)
+        out = np.flatnonzero((np.asarray(posture) < lo) | (np.asarray(posture) > hi))
+        if out.size:
+            j = int(out[0])
+            raise ValueError(f"follower_control.nullspace.posture: joint {j + 1}: "
+                             f"{posture[j]:g} rad is outside the follower's joint range "
+                             f"[{lo[j]:.4g}, {hi[j]:.4g}] (its limits; -+2 pi for a joint "
+                             "without)")
 
 
 def virtual_start(sc: Any, q_m0: Array | None = None) -> Array:

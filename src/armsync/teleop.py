@@ -24,13 +24,13 @@ parts that exist: the arms' tables come from the built-in scenarios (:data:`ARM_
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from armsync.config_mapping import yaw_of
 from armsync.errors import InputError
 from armsync.models.base import ArmModel, coordinate_groups
 
@@ -176,7 +176,8 @@ def _table_columns(path: Path, fmt: str) -> list[str]:
 
 
 def recording_table(path: Path, *, fmt: str | None = None, units: str | None = None,
-                    joints: list[str] | None = None, **options: Any) -> dict[str, Any]:
+                    joints: list[str] | None = None, keys: dict[str, Any] | None = None,
+                    **options: Any) -> dict[str, Any]:
     """The ``[leader.recording]`` table of ``path``, with its joints named.
 
     Parameters
@@ -191,6 +192,10 @@ def recording_table(path: Path, *, fmt: str | None = None, units: str | None = N
         The leader's joints in its order. Default: every column but ``time_column``
         (CSV/Parquet), else the reader's default (LeRobot: the feature's names without
         the gripper; ROS: the names of the first message).
+    keys : dict, optional
+        More ``[leader.recording]`` keys (the ``--set leader.recording.KEY=VALUE`` items),
+        in the table before the recording is read for its joints (``range_deg`` of
+        ``norm_mode = "range_m100_100"``).
     **options
         ``episode``, ``feature``, ``norm_mode`` (LeRobot), ``topic`` (ROS),
         ``time_column`` (CSV/Parquet, default ``"t"``); None: not given.
@@ -219,7 +224,8 @@ def recording_table(path: Path, *, fmt: str | None = None, units: str | None = N
                              f"{' and '.join(FORMAT_OPTIONS[key])} recordings; {path.name} "
                              f"is {fmt}")
     table: dict[str, Any] = {"path": str(path), "format": fmt,
-                             "units": units or ("deg" if fmt == "lerobot" else "rad"), **given}
+                             "units": units or ("deg" if fmt == "lerobot" else "rad"), **given,
+                             **(keys or {})}
     if fmt in ("csv", "parquet"):
         tcol = table.setdefault("time_column", "t")
         if joints is None:
@@ -278,10 +284,8 @@ def first_pose(raw: dict[str, Any], leader: ArmModel) -> np.ndarray:
 
 
 def _yaw(raw: dict[str, Any]) -> float:
-    """The yaw of ``[mapping] rotation`` (a number, or the first of a list; default 0)."""
-    rot = (raw.get("mapping") or {}).get("rotation", 0.0)
-    value = rot[0] if isinstance(rot, list | tuple) and rot else rot
-    return float(value) if isinstance(value, int | float) and math.isfinite(value) else 0.0
+    """The yaw of ``[mapping] rotation`` (:func:`armsync.config_mapping.yaw_of`; default 0)."""
+    return yaw_of((raw.get("mapping") or {}).get("rotation", 0.0))
 
 
 def complete(raw: dict[str, Any], leader: ArmModel, follower: ArmModel,

@@ -12,7 +12,7 @@ it stopped early, if it did. :func:`engine_for` is the only place an engine is c
 ``realistic``
     :mod:`armsync.engines.realistic`, sensors, link faults, actuators, other velocity
     sources and the ODE or MuJoCo plant; also a recorded leader with missing samples
-    (NaN rows), which the watchdog handles.
+    (NaN rows) or gaps longer than the watchdog's timeout, which the watchdog handles.
 """
 
 from __future__ import annotations
@@ -20,14 +20,14 @@ from __future__ import annotations
 from types import ModuleType
 
 from armsync.config import Scenario
+from armsync.engines.state import needs_watchdog
 
 
 def engine_name(sc: Scenario) -> str:
     """Which engine runs ``sc``: ``"continuous"``, ``"sampled"`` or ``"realistic"``."""
     if sc.simulation.mode == "continuous":
         return "continuous"
-    missing = sc.recording is not None and sc.recording.data.missing > 0  # the watchdog's
-    return "realistic" if sc.realistic or missing else "sampled"
+    return "realistic" if sc.realistic or needs_watchdog(sc) else "sampled"
 
 
 def engine_for(sc: Scenario) -> ModuleType:

@@ -22,7 +22,14 @@ from numba.extending import register_jitable
 
 from armsync.control.leader import leader_law
 from armsync.control.sync import make_follower_side
-from armsync.engines.state import check_block, split_state, write_signals
+from armsync.engines.state import (
+    CROSSED,
+    check_block,
+    crossed,
+    jacobian_det,
+    split_state,
+    write_signals,
+)
 from armsync.integrate import make_rk4
 from armsync.linalg import fresh, mv, put, sub
 from armsync.models.base import (
@@ -130,27 +137,45 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
                       q_v, q, dq, tau_m, tau)
 
     @register_jitable
+    def check_arm(c: Any, q: Array, dq: Array, thr: float, bound: float, sign: Array,
+                  i: int) -> int:
+        """The failure code of one arm's sample (:func:`check_block`, :data:`CROSSED`).
+
+        ``sign[i]`` holds the arm's ``det J`` at its previous sample (0: none): a sign
+        change means it passed through a singularity between the two samples.
+        """
+        code = check_block(q, dq, singularity(c, q), thr, bound)
+        if code != 0:
+            return code
+        det = jacobian_det(kinematics(c, q)[1])
+        if crossed(sign[i], det):
+            return CROSSED
+        sign[i] = det
+        return 0
+
+    @register_jitable
     def check_arms(c_m: Any, c_p: Any, q_m: Array, dq_m: Array, q: Array, dq: Array,
-                   thr: float, bound: float) -> tuple[int, int]:
+                   thr: float, bound: float, sign: Array) -> tuple[int, int]:
         """The failure code of the leader's or the follower's state and its arm (0, 2)."""
-        code = check_block(q_m, dq_m, singularity(c_m, q_m), thr, bound)
+        code = check_arm(c_m, q_m, dq_m, thr, bound, sign, 0)
         if code != 0:
             return code, 0
-        return check_block(q, dq, singularity(c_p, q), thr, bound), 2
+        return check_arm(c_p, q, dq, thr, bound, sign, 2), 2
 
     @register_jitable
     def step_and_record(PF: Any, S: Any, t: float, c_m: Any, c: Any, q_m_seen: Array,
                         q_m: Array, dq_m: Array, q: Array, dq: Array, x_d: Array,
                         dx_d: Array, dx_m: Array, tau_m: Array, D: Array, row: Array,
-                        theta_row: Array, thr: float, bound: float) -> int:
+                        theta_row: Array, thr: float, bound: float, sign: Array) -> int:
         """One controller sample on ``q_m_seen``, checked, recorded into ``row``.
 
-        The virtual manipulator's state is checked after the step; the sample's signals go
+        The virtual manipulator's state is checked after the step (``sign[1]``: its
+        ``det J`` at the previous sample, :func:`check_arm`); the sample's signals go
         into ``row`` and the adaptive estimate into ``theta_row``. Returns the failure code
         of the virtual manipulator's state (0: none).
         """
         controller_step(PF, S, t, c_m, c, q_m_seen, q, dq, dx_m, D)
-        code = check_block(S["q_v"], S["z"], singularity(c_m, S["q_v"]), thr, bound)
+        code = check_arm(c_m, S["q_v"], S["z"], thr, bound, sign, 1)
         if code != 0:
             return code
         write_signals(row, x_d, dx_d, D[1], dx_m, D[2], D[3], D[6], D[7], D[4], D[5],
@@ -172,14 +197,15 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
         """
         n = len(q)
         D = np.empty((10, n))
+        sign = np.zeros(3)  # det J of leader, virtual, follower at the previous sample
         for k in range(times.size):
             t = times[k]
-            code, arm = check_arms(c_pm, c_p, q_m, dq_m, q, dq, thr, bound)
+            code, arm = check_arms(c_pm, c_p, q_m, dq_m, q, dq, thr, bound, sign)
             if code != 0:
                 return k, code, arm
             tau_m, x_d, dx_d, _, dx_m = leader_command(PL, t, -1, c_m, q_m, dq_m)
             code = step_and_record(PF, S, t, c_m, c, q_m, q_m, dq_m, q, dq, x_d, dx_d, dx_m,
-                                   tau_m, D, out[k], theta_out[k], thr, bound)
+                                   tau_m, D, out[k], theta_out[k], thr, bound, sign)
             if code != 0:
                 return k, code, 1
             if k == times.size - 1:
@@ -204,16 +230,17 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
         n = len(q)
         D = np.empty((10, n))
         none = np.full(rec.shape[2], np.nan)  # tau_m: the leader's joints (n_m)
+        sign = np.zeros(3)  # det J of leader, virtual, follower at the previous sample
         for k in range(times.size):
             t = times[k]
             q_m, dq_m = rec[1, k], rec[2, k]
-            code, arm = check_arms(c_m, c_p, q_m, dq_m, q, dq, thr, bound)
+            code, arm = check_arms(c_m, c_p, q_m, dq_m, q, dq, thr, bound, sign)
             if code != 0:
                 return k, code, arm
             x_d, dx_d, _ = desired(PL, t, -1)
             dx_m = mv(kinematics(c_m, q_m)[1], dq_m)
             code = step_and_record(PF, S, t, c_m, c, rec[0, k], q_m, dq_m, q, dq, x_d, dx_d,
-                                   dx_m, none, D, out[k], theta_out[k], thr, bound)
+                                   dx_m, none, D, out[k], theta_out[k], thr, bound, sign)
             if code != 0:
                 return k, code, 1
             if k == times.size - 1:

@@ -9,7 +9,7 @@ Every engine writes one row of :data:`armsync.result.SIGNALS` per sample through
 from __future__ import annotations
 
 import numpy as np
-from numba.extending import register_jitable
+from numba.extending import overload, register_jitable
 
 from armsync.config import Scenario
 from armsync.config_redundancy import virtual_start
@@ -21,9 +21,15 @@ from armsync.result import SIGNALS, ArmName, Failure, Status
 STATE_BLOCKS = ("q_m", "dq_m", "q_v", "z", "q", "dq")
 #: Arms by the index the compiled loops report: 0 leader, 1 virtual, 2 follower.
 ARM_NAMES: tuple[ArmName, ...] = ("leader", "virtual", "follower")
-#: Failure codes of :func:`check_block` (0: none).
+#: Failure code of an arm whose signed singularity measure (:func:`jacobian_det`) changed
+#: sign between two consecutive samples: it passed through a singularity (:func:`crossed`).
+#: (Codes 4 and 5 are the realistic loop's.)
+CROSSED = 6
+#: Failure codes of :func:`check_block` and :data:`CROSSED` (0: none).
 FAIL_REASONS = {1: "non-finite state", 2: "state beyond the divergence bound",
-                3: "singular configuration: singularity measure below the threshold"}
+                3: "singular configuration: singularity measure below the threshold",
+                CROSSED: "singular configuration: the arm passed through a singularity "
+                         "between two samples (det J changed sign)"}
 
 
 @register_jitable
@@ -80,6 +86,60 @@ def check_block(q: Array, dq: Array, measure: float, thr: float, bound: float) -
     if measure < thr:
         return 3
     return 0
+
+
+def jacobian_det(J: Array) -> float:
+    """``det J``: the signed singularity measure of a square Jacobian; 0 for a wide one.
+
+    ``a1 a2 sin q2`` for the two-link arm: zero exactly at the singularities, of one sign
+    on each side of them. A wide ``J`` (``n > m``: a redundant arm) has no sign to follow.
+    """
+    J = np.asarray(J, dtype=float)
+    return float(np.linalg.det(J)) if J.shape[0] == J.shape[1] else 0.0
+
+
+@overload(jacobian_det)
+def _jacobian_det(J):  # noqa: ANN001, ANN202 - numba: tuples or arrays, LU with pivoting
+    def impl(J):  # noqa: ANN001, ANN202
+        m, n = len(J), len(J[0])
+        if m != n:
+            return 0.0
+        if n == 2:
+            return J[0][0] * J[1][1] - J[0][1] * J[1][0]
+        A = np.empty((n, n))
+        for i in range(n):
+            for j in range(n):
+                A[i, j] = J[i][j]
+        det = 1.0
+        for k in range(n):
+            p = k
+            for i in range(k + 1, n):
+                if abs(A[i, k]) > abs(A[p, k]):
+                    p = i
+            if A[p, k] == 0.0:
+                return 0.0
+            if p != k:
+                for j in range(n):
+                    A[k, j], A[p, j] = A[p, j], A[k, j]
+                det = -det
+            det *= A[k, k]
+            for i in range(k + 1, n):
+                f = A[i, k] / A[k, k]
+                for j in range(k + 1, n):
+                    A[i, j] -= f * A[k, j]
+        return det
+    return impl
+
+
+@register_jitable
+def crossed(previous: float, now: float) -> bool:
+    """Whether a signed singularity measure changed sign from one sample to the next.
+
+    A sign change of ``det J`` between two consecutive samples means the arm passed
+    through a singularity between them, though neither sample is near one (the check of
+    :func:`check_block` sees samples only). ``previous = 0``: no sample before.
+    """
+    return previous * now < 0.0
 
 
 def recorded(rows: Array) -> int:
@@ -151,6 +211,18 @@ def recording_events(sc: Scenario) -> dict[str, list[dict[str, object]]]:
     data = sc.recording.data
     events = gap_events(data.t, data.q, sc.safety.leader_timeout_s, sc.simulation.t_end)
     return {"events": events} if events else {}
+
+
+def needs_watchdog(sc: Scenario) -> bool:
+    """Whether a recorded leader needs the realistic engine's watchdog and safe mode.
+
+    It does with missing samples (NaN rows) and with a gap between valid samples longer
+    than ``safety.leader_timeout_s`` (:func:`recording_events`): over the gap the held
+    sample goes stale, as a real receiver's would, and the watchdog stops the follower.
+    """
+    if sc.recording is None:
+        return False
+    return sc.recording.data.missing > 0 or bool(recording_events(sc))
 
 
 def arms(sc: Scenario) -> tuple[tuple[ArmName, ArmModel, int], ...]:
