@@ -93,6 +93,9 @@ def test_lerobot_normalized_range_without_calibration_is_refused(dataset: Path) 
     with pytest.raises(InputError, match="range_deg: joint shoulder_lift"):
         lerobot.read({"path": "ds", "units": "deg", "range_deg": {"shoulder_pan": [0, 1]}},
                      dataset.parent)
+    with pytest.raises(InputError, match=r"range_deg: joint shoulder_pan: .*at most 5730"):
+        lerobot.read({"path": "ds", "units": "deg", "joints": ["shoulder_pan"],
+                      "range_deg": {"shoulder_pan": [0, 1e300]}}, dataset.parent)
 
 
 def test_lerobot_older_names(tmp_path: Path) -> None:
@@ -108,7 +111,12 @@ def test_lerobot_older_names(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(("spec", "message"), [
-    ({"path": "nothing"}, "nothing: not a LeRobot dataset folder"),
+    ({"path": "nothing"}, "nothing: no such file or folder"),
+    ({"path": "ds/meta/info.json"}, "info.json: is a file, not a LeRobot dataset folder"),
+    ({"path": "ds", "joints": ["shoulder_pan", "pan"]},
+     "joints 'shoulder_pan' and 'pan' are the same element 'shoulder_pan.pos'"),
+    ({"path": "ds", "joints": ["elbow_flex", "elbow_flex"]},
+     "leader.recording.joints: 'elbow_flex' is named twice"),
     ({"path": "ds", "episode": 7}, "no episode 7"),
     ({"path": "ds", "episode": -1}, "leader.recording.episode"),
     ({"path": "ds", "feature": "observation.velocity"},

@@ -19,6 +19,7 @@ import numpy as np
 
 from armsync.models.base import ArmModel, Array
 from armsync.recording import FORMATS, Recording, check_limits, format_of, load
+from armsync.recording.checks import OFFSET_MAX
 
 #: Where the leader's joint positions come from (``[leader] source``).
 LEADER_SOURCES = ("simulated", "recorded")
@@ -89,7 +90,8 @@ class RecordedLeader:
         Of the recorded values.
     offsets, signs : list of float
         Calibration per joint: ``q = sign * raw + offset`` [rad], ``raw`` in radians;
-        default 0 and 1 (signs must be +1 or -1).
+        default 0 and 1 (signs must be +1 or -1, offsets at most
+        :data:`armsync.recording.checks.OFFSET_MAX` in size).
     joint_limit_tolerance : float
         How far [rad] a calibrated value may lie outside the leader model's joint
         limits before the recording is refused.
@@ -137,6 +139,11 @@ class RecordedLeader:
                      f"{p}.signs")
         if any(s not in (1.0, -1.0) for s in sig):
             raise ValueError(f"{p}.signs: each must be 1 or -1, got {list(sig)}")
+        big = next((k for k, v in enumerate(off) if abs(v) > OFFSET_MAX), None)
+        if big is not None:
+            raise ValueError(f"{p}.offsets: joint {big + 1}: {off[big]:g} is no calibration "
+                             f"offset (at most {OFFSET_MAX:g} rad in size, in radians even for "
+                             "units = \"deg\")")
         object.__setattr__(self, "offsets", off)
         object.__setattr__(self, "signs", sig)
         tol = self.joint_limit_tolerance
@@ -168,8 +175,12 @@ def anchor_recording(raw: dict[str, Any], folder: Path) -> dict[str, Any]:
         else None
     if not isinstance(table, dict) or not isinstance(table.get("path"), str):
         return raw
-    path = str((folder / table["path"]).resolve())
-    return {**raw, "leader": {**raw["leader"], "recording": {**table, "path": path}}}
+    path = folder / table["path"]
+    try:
+        path = path.resolve()
+    except (RuntimeError, OSError):  # a symbolic link loop: refused, by name, when read
+        path = path.absolute()
+    return {**raw, "leader": {**raw["leader"], "recording": {**table, "path": str(path)}}}
 
 
 def split_leader(values: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any] | None]:

@@ -155,26 +155,6 @@ def arm_model(raw: dict[str, Any], side: str) -> ArmModel:
         raise InputError(msg if msg.startswith(side) else f"{side}.{msg}") from None
 
 
-def _table_columns(path: Path, fmt: str) -> list[str]:
-    """The column names of a CSV (after its ``#`` lines) or Parquet file."""
-    import pyarrow as pa
-
-    from armsync.recording.table import _comment_lines
-
-    try:
-        if fmt == "parquet":
-            import pyarrow.parquet as pq
-
-            return list(pq.read_schema(path).names)
-        from pyarrow import csv
-
-        options = csv.ReadOptions(skip_rows=_comment_lines(path))
-        with csv.open_csv(path, read_options=options) as reader:
-            return list(reader.schema.names)
-    except (pa.ArrowInvalid, OSError) as exc:
-        raise InputError(f"{path}: cannot be read as {fmt.upper()}: {exc}") from None
-
-
 def recording_table(path: Path, *, fmt: str | None = None, units: str | None = None,
                     joints: list[str] | None = None, keys: dict[str, Any] | None = None,
                     **options: Any) -> dict[str, Any]:
@@ -205,10 +185,11 @@ def recording_table(path: Path, *, fmt: str | None = None, units: str | None = N
     InputError
         Naming ``RECORDING`` or the option at fault.
     """
-    from armsync.recording import _reader, format_of
+    from armsync.recording import check_path, format_of, reader
+    from armsync.recording.table import table_columns
 
-    path = Path(path).expanduser().resolve()
-    if not path.exists():
+    path = Path(path).expanduser().absolute()  # not resolve(): a symlink loop raises there
+    if not path.exists() and not path.is_symlink():
         raise InputError(f"RECORDING: {path}: no such file or folder")
     if fmt is None:
         try:
@@ -223,13 +204,14 @@ def recording_table(path: Path, *, fmt: str | None = None, units: str | None = N
             raise InputError(f"--{key.replace('_', '-')}: only for "
                              f"{' and '.join(FORMAT_OPTIONS[key])} recordings; {path.name} "
                              f"is {fmt}")
+    check_path(path, fmt)  # a symlink loop, a FIFO, a folder as a file: before opening it
     table: dict[str, Any] = {"path": str(path), "format": fmt,
                              "units": units or ("deg" if fmt == "lerobot" else "rad"), **given,
                              **(keys or {})}
     if fmt in ("csv", "parquet"):
         tcol = table.setdefault("time_column", "t")
         if joints is None:
-            columns = _table_columns(path, fmt)
+            columns = table_columns(path, fmt)
             if tcol not in columns:
                 raise InputError(f"RECORDING: {path} has no time column {tcol!r} (its "
                                  f"columns: {', '.join(columns)}); name it with --time-column")
@@ -237,7 +219,7 @@ def recording_table(path: Path, *, fmt: str | None = None, units: str | None = N
         table["joint_columns"] = list(joints)
     else:
         if joints is None:
-            joints = list(_reader(fmt).read({**table}, Path("."))[2])
+            joints = list(reader(fmt).read({**table}, Path("."))[2])
         table["joints"] = list(joints)
     return table
 

@@ -14,9 +14,12 @@ radians, converted from ``units``). Readers, each ``read(spec, base) -> (t, q, n
 
 The last two are loaded when used; a format whose reader is not installed is refused
 with a message. A recording is refused (``InputError``, naming the file, row and
-column) for stamps that are missing, not increasing or repeated, too few samples, or
-values outside the leader's joint limits by more than the tolerance. Rows are counted
-from 1 at the first sample (CSV messages also give the file's line).
+column) for a path that is no regular file (or folder, for a dataset or bag:
+:func:`armsync.recording.checks.check_path`), joint names that repeat, stamps that are
+missing, not increasing or repeated, stamps that are not seconds (nanoseconds, a
+wall-clock time in milliseconds), too few samples, or values outside the leader's joint
+limits by more than the tolerance. Rows are counted from 1 at the first sample (CSV
+messages also give the file's line).
 """
 
 from __future__ import annotations
@@ -30,7 +33,11 @@ import numpy as np
 
 from armsync.errors import InputError
 from armsync.models.base import Array
+from armsync.recording.checks import check_path, plain
 from armsync.recording.table import row_label
+
+__all__ = ["FORMATS", "SUFFIXES", "Recording", "check_limits", "check_path", "format_of",
+           "load", "reader"]
 
 #: Formats, by the module that reads them (below ``armsync.recording``).
 FORMATS = {"csv": "table", "parquet": "table", "lerobot": "lerobot", "mcap": "ros",
@@ -38,6 +45,16 @@ FORMATS = {"csv": "table", "parquet": "table", "lerobot": "lerobot", "mcap": "ro
 #: The format of a path by its suffix (a folder: a LeRobot dataset, or a rosbag2 with
 #: a ``metadata.yaml``).
 SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet", ".mcap": "mcap"}
+#: The time column of each reader, for messages (CSV/Parquet: ``time_column``).
+TIME_COLUMNS = {"lerobot": "timestamp", "ros": "header.stamp"}
+#: A first stamp beyond this [s] is no wall-clock time in seconds (it would be the year
+#: 5138): it is one in milliseconds (now ~1.7e12), microseconds or nanoseconds (~1.7e18).
+WALL_CLOCK_MAX_S = 1e11
+#: A median step beyond this [s] is no leader's sample period: the stamps are not seconds.
+STEP_MAX_S = 60.0
+#: Units a time column is mistaken for, by the least stamp (or step) that suggests them.
+TIME_UNITS = ((1e17, "nanoseconds", 1e9), (1e14, "microseconds", 1e6),
+              (1e11, "milliseconds", 1e3))
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,7 +100,8 @@ def format_of(path: str | Path) -> str:
                      f"its name; set format to one of {', '.join(FORMATS)}")
 
 
-def _reader(fmt: str) -> Any:
+def reader(fmt: str) -> Any:
+    """The reader module of format ``fmt`` (an ``InputError`` if it is not installed)."""
     name = f"armsync.recording.{FORMATS[fmt]}"
     try:
         return importlib.import_module(name)
@@ -96,19 +114,37 @@ def _reader(fmt: str) -> Any:
                          ) from None
 
 
-def _check_stamps(src: str, t: Array, where: Any) -> None:
+def _check_stamps(src: str, t: Array, where: Any, column: str) -> None:
+    """Refuse too few samples, and stamps missing, not increasing, or not in seconds.
+
+    ``column`` names the time column in messages (``time column 't'``).
+    """
     if t.size < 2:
-        raise InputError(f"{src}: {t.size} sample(s); a recording needs at least 2")
+        raise InputError(f"{src}: {t.size} sample{'' if t.size == 1 else 's'}; a recording "
+                         "needs at least 2")
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
-        raise InputError(f"{src}: {where(bad[0] + 1)}, time column: the time stamp is missing")
+        raise InputError(f"{src}: {where(bad[0] + 1)}, {column}: the time stamp is missing")
     step = np.diff(t)
     bad = np.flatnonzero(step <= 0.0)
     if bad.size:
         i = int(bad[0]) + 1
         what = "repeats" if step[i - 1] == 0.0 else "is before"
-        raise InputError(f"{src}: {where(i + 1)}, time column: the stamp {t[i]!r} {what} the "
-                         f"one of the row before ({t[i - 1]!r}); stamps must increase")
+        raise InputError(f"{src}: {where(i + 1)}, {column}: the stamp {plain(t[i])} {what} "
+                         f"the one of the row before ({plain(t[i - 1])}); stamps must "
+                         "increase")
+    median = float(np.median(step))
+    if abs(t[0]) > WALL_CLOCK_MAX_S:
+        unit, factor = next((u, f) for least, u, f in TIME_UNITS if abs(t[0]) >= least)
+        why = f"the first, {t[0]:.6g}, is a wall-clock time in {unit}"
+    elif median > STEP_MAX_S:
+        unit, factor = ("nanoseconds", 1e9) if median >= 1e5 else ("microseconds", 1e6)
+        why = (f"a median step of {median:.6g}, which as seconds is one sample every "
+               f"{median / 86400:.3g} days")
+    else:
+        return
+    raise InputError(f"{src}: {column}: the stamps look like {unit}, not seconds ({why}); "
+                     f"the time column must hold seconds: divide it by {factor:g}")
 
 
 def _calibrate(raw: Array, spec: dict[str, Any]) -> Array:
@@ -157,17 +193,18 @@ def load(spec: dict[str, Any], base: Path, n: int) -> Recording:
         t, raw, names, skip = read_table(spec, base)
         header = skip + 1 if fmt == "csv" else 0
     else:
-        t, raw, names = _reader(fmt).read(spec, base)
+        t, raw, names = reader(fmt).read(spec, base)
         header = 0
 
     def where(row: int) -> str:
         return row_label(row, header)
 
+    column = TIME_COLUMNS.get(FORMATS[fmt], spec.get("time_column"))
     t, raw = np.asarray(t, dtype=float), np.asarray(raw, dtype=float)
     if raw.ndim != 2 or raw.shape[1] != n or raw.shape[0] != t.size:
         raise InputError(f"{src}: {raw.shape[-1] if raw.ndim == 2 else '?'} joint columns "
                          f"({', '.join(names)}), the leader has {n} joints")
-    _check_stamps(src, t, where)
+    _check_stamps(src, t, where, f"time column {column!r}")
     bad = np.argwhere(np.isinf(raw))
     if bad.size:
         i, j = (int(v) for v in bad[0])

@@ -8,7 +8,8 @@ v2.x stores one episode per file (``data/chunk-{episode_chunk:03d}/episode_{epis
 (``data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet``) and says where each one lies
 in ``meta/episodes/chunk-*/file-*.parquet`` (columns ``episode_index``, ``data/chunk_index``,
 ``data/file_index``, ``dataset_from_index``, ``dataset_to_index``). Read with pyarrow alone:
-neither torch nor the ``lerobot`` package is needed.
+neither torch nor the ``lerobot`` package is needed; ``meta/info.json`` is checked first
+(:mod:`armsync.recording.lerobot_info`).
 
 Units. LeRobot stores motor positions as its motor bus normalizes them, and ``info.json``
 does not say how: SO-100/SO-101 body joints are degrees about the middle of the calibrated
@@ -36,11 +37,15 @@ import pyarrow.parquet as pq
 
 from armsync.atomic import write_atomic, write_text_atomic
 from armsync.errors import InputError
+from armsync.recording.checks import OFFSET_MAX, check_path, joints_of, unique_joints
+from armsync.recording.lerobot_info import (
+    V2_DATA_PATH,
+    V3_DATA_PATH,
+    data_path,
+    feature_names,
+    read_info,
+)
 
-#: Dataset layouts this reader understands (``codebase_version`` of ``meta/info.json``).
-VERSIONS = ("v2.0", "v2.1", "v3.0")
-V2_DATA_PATH = "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet"
-V3_DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 NORM_MODES = ("degrees", "range_m100_100")
 #: The SO-101 motors in LeRobot's order (``so_follower.py``), feature names ``<motor>.pos``.
 SO101_JOINTS = ("shoulder_pan", "shoulder_lift", "elbow_flex", "wrist_flex", "wrist_roll",
@@ -75,75 +80,26 @@ def read(spec: dict[str, Any], base: Path) -> tuple[np.ndarray, np.ndarray, list
     InputError
         A missing or malformed file, episode, feature or joint; the message names it.
     """
-    root = base / str(spec.get("path", ""))
-    info = _info(root)
+    root = check_path(base / str(spec.get("path", "")), "lerobot")
+    meta = root / "meta" / "info.json"
+    info = read_info(meta)
     episode = spec.get("episode", 0)
     if isinstance(episode, bool) or not isinstance(episode, int) or episode < 0:
         raise InputError(f"leader.recording.episode: expected an index >= 0, got {episode!r}")
     feature = spec.get("feature", "observation.state")
-    features = info.get("features", {})
-    if feature not in features:
-        vectors = sorted(k for k, v in features.items() if len(v.get("shape", [])) == 1
-                         and v.get("dtype") not in ("video", "image", "string"))
-        raise InputError(f"{root / 'meta/info.json'}: no feature {feature!r} "
-                         f"(leader.recording.feature); it has {vectors}")
-    all_names = _names(features[feature], feature)
-    cols, names = _pick(all_names, joints_of(spec), root, feature)
+    all_names = feature_names(info, feature, meta)
+    cols, names = _pick(all_names, joints_of(spec, root), root, feature)
     path, table = _episode(root, info, episode, feature)
     values = _matrix(table, feature, len(all_names), path)[:, cols]
     t = _time(table, info, path, episode)
     return t, _degrees(values, names, spec), names
 
 
-def joints_of(spec: dict[str, Any]) -> Any:
-    """The joints asked for: ``joints``, or the core's ``joint_columns`` (None: not given)."""
-    joints, columns = spec.get("joints"), spec.get("joint_columns") or None
-    if joints is not None and columns is not None and list(joints) != list(columns):
-        raise InputError(f"leader.recording: joints {joints!r} and joint_columns {columns!r} "
-                         "disagree; give one of them")
-    return joints if joints is not None else columns
-
-
-def _info(root: Path) -> dict[str, Any]:
-    meta = root / "meta" / "info.json"
-    if not root.is_dir():
-        raise InputError(f"{root}: not a LeRobot dataset folder (leader.recording.path)")
-    try:
-        info = json.loads(meta.read_text("utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{meta}: missing: not a LeRobot dataset folder") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{meta}: not valid JSON ({exc})") from None
-    if not isinstance(info, dict) or not isinstance(info.get("features"), dict):
-        raise InputError(f"{meta}: no 'features' table")
-    if info.get("codebase_version") not in VERSIONS:
-        raise InputError(f"{meta}: codebase_version {info.get('codebase_version')!r} is not "
-                         f"one this reader knows ({', '.join(VERSIONS)})")
-    fps = info.get("fps")
-    if isinstance(fps, bool) or not isinstance(fps, int | float) or not fps > 0:
-        raise InputError(f"{meta}: fps: expected a positive number, got {fps!r}")
-    return info
-
-
-def _names(meta: dict[str, Any], feature: str) -> list[str]:
-    """The element names of a vector feature (a list, or a one-entry table of a list)."""
-    names = meta.get("names")
-    if isinstance(names, dict) and len(names) == 1:  # older datasets: {"motors": [...]}
-        names = next(iter(names.values()))
-    size = int(np.prod(meta.get("shape", [0])))
-    if names is None:
-        return [f"{feature}[{i}]" for i in range(size)]
-    if not isinstance(names, list) or len(names) != size:
-        raise InputError(f"meta/info.json: features.{feature}.names does not list its "
-                         f"{size} elements: {names!r}")
-    return [str(n) for n in names]
-
-
 def _bare(name: str) -> str:
     return name.removesuffix(".pos")
 
 
-def _pick(names: list[str], joints: Any, root: Path,
+def _pick(names: list[str], joints: list[str] | None, root: Path,
           feature: str) -> tuple[list[int], list[str]]:
     """Columns of ``joints`` in the feature, and the joint names.
 
@@ -151,10 +107,9 @@ def _pick(names: list[str], joints: Any, root: Path,
     """
     if joints is None:
         cols = [i for i, n in enumerate(names) if "gripper" not in n.lower()]
-        return cols, [_bare(names[i]) for i in cols]
-    if not isinstance(joints, list) or not all(isinstance(j, str) for j in joints) \
-            or not joints:
-        raise InputError(f"leader.recording.joints: expected a list of names, got {joints!r}")
+        bare = [_bare(names[i]) for i in cols]
+        unique_joints(bare, root / "meta/info.json", f"features.{feature}.names")
+        return cols, bare
     cols = []
     for joint in joints:
         hits = [i for i, n in enumerate(names) if _bare(n) == joint] or \
@@ -163,6 +118,11 @@ def _pick(names: list[str], joints: Any, root: Path,
             what = "no" if not hits else "more than one"
             raise InputError(f"{root}: feature {feature}: {what} element named {joint!r} "
                              f"(leader.recording.joints); its names are {names}")
+        if hits[0] in cols:
+            raise InputError(f"{root}: feature {feature}: leader.recording.joints "
+                             f"{joints[cols.index(hits[0])]!r} and {joint!r} are the same "
+                             f"element {names[hits[0]]!r}; each of the leader's joints needs "
+                             "its own column")
         cols.append(hits[0])
     return cols, list(joints)
 
@@ -171,21 +131,29 @@ def _episode(root: Path, info: dict[str, Any], episode: int,
              feature: str) -> tuple[Path, pa.Table]:
     """The data file holding ``episode`` and that episode's rows of it."""
     columns = [feature, "timestamp", "frame_index", "episode_index"]
+    pattern = data_path(info, root / "meta" / "info.json")
     if info["codebase_version"] != "v3.0":
-        chunk = episode // int(info.get("chunks_size", 1000))
-        path = root / str(info.get("data_path", V2_DATA_PATH)).format(
-            episode_chunk=chunk, episode_index=episode)
+        chunk = episode // info.get("chunks_size", 1000)
+        path = root / pattern.format(episode_chunk=chunk, episode_index=episode)
         if not path.is_file():
             raise InputError(f"{path}: missing: no episode {episode} (leader.recording.episode;"
                              f" the dataset has {info.get('total_episodes', '?')} episodes)")
         return path, _read_table(path, columns, None)
-    row = _v3_episode_row(root, episode)
-    path = root / str(info.get("data_path", V3_DATA_PATH)).format(
-        chunk_index=row["data/chunk_index"], file_index=row["data/file_index"])
+    where, row = _v3_episode_row(root, episode)
+    index = {}
+    for key in ("data/chunk_index", "data/file_index"):
+        value = row.get(key)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            what = "missing" if key not in row else "null" if value is None else repr(value)
+            raise InputError(f"{where}: episode {episode}: column {key} is {what}; expected "
+                             "the index of the data file that holds the episode")
+        index[key.removeprefix("data/")] = value
+    path = root / pattern.format(**index)
     return path, _read_table(path, columns, episode)
 
 
-def _v3_episode_row(root: Path, episode: int) -> dict[str, Any]:
+def _v3_episode_row(root: Path, episode: int) -> tuple[Path, dict[str, Any]]:
+    """The episodes file that lists ``episode``, and its row there."""
     files = sorted((root / "meta" / "episodes").glob("chunk-*/file-*.parquet"))
     if not files:
         raise InputError(f"{root / 'meta/episodes'}: no chunk-*/file-*.parquet: not a v3.0 "
@@ -196,7 +164,7 @@ def _v3_episode_row(root: Path, episode: int) -> dict[str, Any]:
         table = _read_table(path, keys, episode)
         count += 1
         if table.num_rows:
-            return table.slice(0, 1).to_pylist()[0]
+            return path, table.slice(0, 1).to_pylist()[0]
     raise InputError(f"{root / 'meta/episodes'}: no episode {episode} "
                      f"(leader.recording.episode; searched {count} files)")
 
@@ -237,12 +205,16 @@ def _matrix(table: pa.Table, feature: str, size: int, path: Path) -> np.ndarray:
 
 def _time(table: pa.Table, info: dict[str, Any], path: Path, episode: int) -> np.ndarray:
     """Seconds from the first frame: the timestamp column, else frame_index / fps."""
-    if "timestamp" in table.column_names:
-        t = table.column("timestamp").to_numpy().astype(float)
-    elif "frame_index" in table.column_names:
-        t = table.column("frame_index").to_numpy().astype(float) / float(info["fps"])
-    else:
+    name = next((c for c in ("timestamp", "frame_index") if c in table.column_names), None)
+    if name is None:
         raise InputError(f"{path}: neither a 'timestamp' nor a 'frame_index' column")
+    column = table.column(name)
+    if not (pa.types.is_floating(column.type) or pa.types.is_integer(column.type)):
+        raise InputError(f"{path}: column {name}: expected numbers (seconds, or frames), got "
+                         f"{column.type}")
+    t = column.to_numpy().astype(float)
+    if name == "frame_index":
+        t = t / float(info["fps"])
     if not np.all(np.isfinite(t)):
         raise InputError(f"{path}: episode {episode}: frame {np.flatnonzero(~np.isfinite(t))[0]}"
                          ": timestamp is not a number")
@@ -282,11 +254,13 @@ def _degrees(values: np.ndarray, names: list[str], spec: dict[str, Any]) -> np.n
 def _range(ranges: Any, k: int, name: str) -> tuple[float, float]:
     pair = ranges.get(name) if isinstance(ranges, dict) else (
         ranges[k] if isinstance(ranges, list) and k < len(ranges) else None)
+    most = math.degrees(OFFSET_MAX)
     if not (isinstance(pair, list | tuple) and len(pair) == 2 and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            isinstance(v, int | float) and not isinstance(v, bool) and abs(v) <= most
             for v in pair) and pair[0] != pair[1]):
         raise InputError(f"leader.recording.range_deg: joint {name}: expected [min, max] in "
-                         f"degrees (two different numbers), got {pair!r}")
+                         f"degrees (two different numbers, at most {most:.0f} in size), got "
+                         f"{pair!r}")
     return float(pair[0]), float(pair[1])
 
 

@@ -28,11 +28,13 @@ from typing import Any
 import numpy as np
 
 from armsync.errors import InputError
-from armsync.recording.lerobot import joints_of
+from armsync.recording.checks import check_path, joints_of, unique_joints
 
 #: The message type read, in its ROS 2 and ROS 1 spellings.
 JOINT_STATE = ("sensor_msgs/msg/JointState", "sensor_msgs/JointState")
 EXTRA = "pip install 'armsync[ros]'"
+#: The 8 bytes an MCAP file begins and ends with.
+MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 #: (stamp [ns], log time [ns], names, positions) of one message.
 Sample = tuple[int, int, list[str], Any]
@@ -67,16 +69,13 @@ def read(spec: dict[str, Any], base: Path) -> tuple[np.ndarray, np.ndarray, list
         no message has, or a missing optional dependency (naming the extra to install).
     """
     path = base / str(spec.get("path", ""))
-    if not path.exists():
-        raise InputError(f"{path}: no such file or folder (leader.recording.path)")
+    mcap = path.suffix == ".mcap"
+    check_path(path, "mcap" if mcap else "rosbag")
     topic = spec.get("topic")
     if topic is not None and not isinstance(topic, str):
         raise InputError(f"leader.recording.topic: expected a topic name, got {topic!r}")
-    joints = joints_of(spec)
-    if joints is not None and (not isinstance(joints, list) or not joints
-                               or not all(isinstance(j, str) for j in joints)):
-        raise InputError(f"leader.recording.joints: expected a list of names, got {joints!r}")
-    if path.is_file() and path.suffix == ".mcap":
+    joints = joints_of(spec, path)
+    if mcap:
         samples = list(_mcap(path, topic))
     else:
         samples = list(_rosbags(path, topic))
@@ -107,6 +106,10 @@ def _mcap(path: Path, topic: str | None) -> Iterator[Sample]:
         from mcap_ros2.decoder import DecoderFactory
     except ImportError:
         raise InputError(f"{path}: reading MCAP needs the optional extra: {EXTRA}") from None
+    size = path.stat().st_size
+    if size <= 2 * len(MCAP_MAGIC):
+        raise InputError(f"{path}: not a readable MCAP file ({size} bytes: no records "
+                         "between the magic bytes)")
     try:
         with path.open("rb") as f:
             reader = make_reader(f, decoder_factories=[DecoderFactory()])
@@ -116,9 +119,13 @@ def _mcap(path: Path, topic: str | None) -> Iterator[Sample]:
             types = {c.topic: summary.schemas[c.schema_id].name
                      for c in summary.channels.values() if c.schema_id in summary.schemas}
             chosen = _choose(path, types, topic)
-            for _, _, message, msg in reader.iter_decoded_messages(topics=[chosen]):
-                yield (_stamp(msg), message.log_time, list(msg.name), msg.position)
-    except (McapError, struct.error, EOFError, ValueError, KeyError, IndexError) as exc:
+            decoded = reader.iter_decoded_messages(topics=[chosen])
+            for i, (_, _, message, msg) in enumerate(decoded):
+                yield _sample(msg, message.log_time, path, chosen, i)
+    except InputError:
+        raise
+    except (McapError, struct.error, EOFError, OSError, ValueError, KeyError,
+            IndexError) as exc:
         raise InputError(f"{path}: not a readable MCAP file ({type(exc).__name__}: "
                          f"{exc})") from None
 
@@ -134,20 +141,35 @@ def _rosbags(path: Path, topic: str | None) -> Iterator[Sample]:
             types = {c.topic: c.msgtype for c in reader.connections}
             chosen = _choose(path, types, topic)
             connections = [c for c in reader.connections if c.topic == chosen]
-            for connection, log_time, raw in reader.messages(connections=connections):
+            messages = reader.messages(connections=connections)
+            for i, (connection, log_time, raw) in enumerate(messages):
                 msg: Any = reader.deserialize(raw, connection.msgtype)
-                yield (_stamp(msg), log_time, list(msg.name), msg.position)
+                yield _sample(msg, log_time, path, chosen, i)
+    except InputError:
+        raise
     except (AnyReaderError, OSError, sqlite3.Error, struct.error, ValueError, KeyError,
             IndexError, AssertionError) as exc:
         raise InputError(f"{path}: not a readable ROS bag ({type(exc).__name__}: "
                          f"{exc})") from None
 
 
-def _stamp(msg: Any) -> int:
-    """``header.stamp`` in nanoseconds (ROS 2 ``sec``/``nanosec``, ROS 1 ``sec``/``nsec``)."""
-    stamp = msg.header.stamp
-    nsec = getattr(stamp, "nanosec", None)
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nsec if nsec is None else nsec)
+def _sample(msg: Any, log_time: int, path: Path, topic: str, i: int) -> Sample:
+    """One message as a sample; a message whose schema lacks a field is refused.
+
+    The stamp is ``header.stamp`` in nanoseconds (ROS 2 ``sec``/``nanosec``, ROS 1
+    ``sec``/``nsec``).
+    """
+    stamp: Any = getattr(getattr(msg, "header", None), "stamp", None)
+    nsec: Any = getattr(stamp, "nanosec", getattr(stamp, "nsec", None))
+    fields = (("header", getattr(msg, "header", None)), ("header.stamp", stamp),
+              ("header.stamp.sec", getattr(stamp, "sec", None)),
+              ("header.stamp.nanosec", nsec), ("name", getattr(msg, "name", None)),
+              ("position", getattr(msg, "position", None)))
+    missing = next((name for name, value in fields if value is None), None)
+    if missing is not None:
+        raise InputError(f"{path}: topic {topic!r}, message {i}: no field {missing}: its "
+                         "schema is not sensor_msgs/msg/JointState (header, name, position)")
+    return int(stamp.sec) * 1_000_000_000 + int(nsec), log_time, list(msg.name), msg.position
 
 
 def _table(samples: list[Sample], joints: list[str] | None,
@@ -156,8 +178,8 @@ def _table(samples: list[Sample], joints: list[str] | None,
     if not samples:
         raise InputError(f"{path}: the topic has no messages")
     names = list(joints) if joints is not None else samples[0][2]
-    if len(set(names)) != len(names):
-        raise InputError(f"{path}: joint names repeat: {names}")
+    if joints is None:
+        unique_joints(names, path, "the names of the first message")
     column = {name: k for k, name in enumerate(names)}
     stamps = np.empty(len(samples), np.int64)
     q = np.full((len(samples), len(names)), np.nan)

@@ -2,9 +2,10 @@
 
 One column of time stamps [s] and one column per joint. A CSV file may begin with
 comment lines starting with ``#`` (how it was made); the first other line is the
-header. An empty cell or ``nan`` in a joint column is a missing sample (NaN); in the
-time column it is an error. Rows are counted from 1 at the first data row; for a CSV
-file the message also gives the line of the file.
+header, in UTF-8. An empty cell or ``nan`` in a joint column is a missing sample (NaN); in
+the time column it is an error. A column the recording uses must be named once in the
+header. Rows are counted from 1 at the first data row; for a CSV file the message also
+gives the line of the file.
 """
 
 from __future__ import annotations
@@ -15,12 +16,13 @@ from typing import Any
 import numpy as np
 
 from armsync.errors import InputError
+from armsync.recording.checks import check_path, unique_joints
 
 #: Cell texts read as a missing sample (besides the empty cell).
 MISSING = ("nan", "NaN", "NAN", "")
 
 
-def _comment_lines(path: Path) -> int:
+def comment_lines(path: Path) -> int:
     """The number of leading ``#`` lines (and blank lines) of a text file."""
     count = 0
     with path.open("rb") as f:
@@ -30,6 +32,69 @@ def _comment_lines(path: Path) -> int:
             else:
                 break
     return count
+
+
+def _not_utf8(path: Path) -> str | None:
+    """``line L: not UTF-8 text (...)`` for the first line that is not UTF-8, else None."""
+    with path.open("rb") as f:
+        for k, line in enumerate(f, 1):
+            try:
+                line.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                return (f"line {k}: not UTF-8 text (byte {line[exc.start]:#04x} at column "
+                        f"{exc.start + 1}); save the file as UTF-8")
+    return None
+
+
+def _open(path: Path, fmt: str) -> tuple[Any, list[str], int]:
+    """``(table, columns, skip)``: a whole CSV or Parquet file, its columns, its ``#`` lines.
+
+    Checked: a regular file (:func:`check_path`); a CSV file in UTF-8, else the line.
+    """
+    import pyarrow as pa
+
+    check_path(path, fmt)
+    skip = 0
+    try:
+        if fmt == "csv":
+            from pyarrow import csv
+
+            skip = comment_lines(path)
+            table = csv.read_csv(path, read_options=csv.ReadOptions(skip_rows=skip),
+                                 convert_options=csv.ConvertOptions(
+                                     column_types=None, strings_can_be_null=False))
+        else:
+            import pyarrow.parquet as pq
+
+            table = pq.read_table(path)
+        columns = list(table.column_names)  # decodes the header: a Latin-1 name fails here
+    except (pa.ArrowInvalid, OSError, UnicodeDecodeError) as exc:
+        text = _not_utf8(path) if fmt == "csv" else None
+        if text is not None:
+            raise InputError(f"{path}: {text}") from None
+        raise InputError(f"{path}: cannot be read as {fmt.upper()}: {exc}") from None
+    return table, columns, skip
+
+
+def table_columns(path: Path, fmt: str) -> list[str]:
+    """The column names of a CSV (after its ``#`` lines) or Parquet recording.
+
+    Raises
+    ------
+    InputError
+        Naming the file: not a regular file, not UTF-8, or not CSV/Parquet.
+    """
+    return _open(path, fmt)[1]
+
+
+def _once(path: Path, fmt: str, columns: list[str], used: list[str], skip: int) -> None:
+    """Refuse a column the recording uses that the header names more than once."""
+    for name in used:
+        count = columns.count(name)
+        if count > 1:
+            where = f"line {skip + 1} (the header)" if fmt == "csv" else "the schema"
+            raise InputError(f"{path}: {where}: column {name!r} appears {count} times; "
+                             "name each column once")
 
 
 def row_label(row: int, header_line: int = 0) -> str:
@@ -50,6 +115,8 @@ def _floats(path: Path, fmt: str, name: str, cells: Any, skip: int) -> np.ndarra
     import pyarrow as pa
     import pyarrow.compute as pc
 
+    if pa.types.is_null(cells.type):  # every cell empty (or no rows): all missing
+        return np.full(len(cells), np.nan)
     if pa.types.is_floating(cells.type) or pa.types.is_integer(cells.type):
         return np.asarray(cells.to_numpy(zero_copy_only=False), dtype=float)
     if not pa.types.is_string(cells.type) and not pa.types.is_large_string(cells.type):
@@ -84,34 +151,17 @@ def read_table(spec: dict[str, Any], base: Path
     InputError
         Naming the file, and the row and column where one is at fault.
     """
-    import pyarrow as pa
-
     path = Path(spec["path"])
     path = path if path.is_absolute() else base / path
     fmt = spec["format"]
     tcol, jcols = spec["time_column"], list(spec["joint_columns"])
-    if not path.is_file():
-        raise InputError(f"leader.recording.path: {path} is not a file")
-    skip = 0
-    try:
-        if fmt == "csv":
-            from pyarrow import csv
-
-            skip = _comment_lines(path)
-            table = csv.read_csv(path, read_options=csv.ReadOptions(skip_rows=skip),
-                                 convert_options=csv.ConvertOptions(
-                                     column_types=None, strings_can_be_null=False))
-        else:
-            import pyarrow.parquet as pq
-
-            table = pq.read_table(path)
-    except (pa.ArrowInvalid, OSError) as exc:
-        raise InputError(f"{path}: cannot be read as {fmt.upper()}: {exc}") from None
-    columns = table.column_names
+    table, columns, skip = _open(path, fmt)
     for name, key in ((tcol, "time_column"), *((c, "joint_columns") for c in jcols)):
         if name not in columns:
             raise InputError(f"{path}: column {name!r} (leader.recording.{key}) is not in "
                              f"the file; its columns are {', '.join(map(repr, columns))}")
+    _once(path, fmt, columns, [tcol, *jcols], skip)
+    unique_joints(jcols, path, "leader.recording.joint_columns")
     t = _floats(path, fmt, tcol, table.column(tcol).combine_chunks(), skip)
     q = np.column_stack([_floats(path, fmt, c, table.column(c).combine_chunks(), skip)
                          for c in jcols]) if jcols else np.zeros((t.size, 0))
