@@ -90,13 +90,13 @@ def test_the_inbox_keeps_the_newest_and_counts_old_and_bad_datagrams() -> None:
         def send(*items: int | bytes) -> None:
             for item in items:
                 tx.sendto(item if isinstance(item, bytes) else
-                          encode(item, float(item), np.array([item, -item], float)),
+                          encode(item, float(item), 0.01 * np.array([item, -item], float)),
                           rx.getsockname())
             time.sleep(0.05)  # loopback delivery
 
         send(5, 3, b"garbage", 7, 6)
         seq, stamp, q = inbox.drain()  # type: ignore[misc]
-        assert (seq, stamp, q.tolist()) == (7, 7.0, [7.0, -7.0])
+        assert (seq, stamp, q.tolist()) == (7, 7.0, [0.07, -0.07])
         assert (inbox.received, inbox.superseded, inbox.out_of_order, inbox.bad) == (4, 3, 0, 1)
         send(4, encode(9, 9.0, np.zeros(3)), 10)  # one late, one of the wrong size
         assert inbox.drain()[0] == 10  # type: ignore[index]
@@ -111,7 +111,7 @@ def scenario() -> Scenario:
                                                               leader_timeout_s=TIMEOUT_S))
 
 
-def _leader_positions(sc: Scenario, count: int) -> np.ndarray:
+def leader_positions(sc: Scenario, count: int) -> np.ndarray:
     """The leader on its desired path (IK of x_d(t)), one row per 1 / RATE_HZ."""
     return np.array([sc.leader.inverse_kinematics(sc.path(k / RATE_HZ)[0])
                      for k in range(count)])
@@ -119,7 +119,7 @@ def _leader_positions(sc: Scenario, count: int) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def live(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory) -> tuple:
-    samples = _leader_positions(scenario, SENT)
+    samples = leader_positions(scenario, SENT)
     path = Path(tmp_path_factory.mktemp("live")) / "q_m.npy"
     np.save(path, samples)
     with bind_receiver("127.0.0.1", 0) as sock:

@@ -32,6 +32,7 @@ RECORDS = {
     "q": "follower joint positions read [rad]",
     "dq": "follower joint velocities read [rad/s]",
     "tau": "joint torques commanded [N m]",
+    "read": "datagrams read from the socket at the tick (at most the guard's max_per_tick)",
 }
 
 
@@ -44,7 +45,10 @@ class LiveRun:
     ``step_{mean,p99,max}_us`` and ``busy_p99_us``; the link's ``received``,
     ``superseded``, ``out_of_order``, ``dropped`` (the two together), ``bad``, ``lost``
     (sequence numbers never seen), ``received_fraction`` (of the sequence numbers
-    sent), ``new_samples`` (ticks with one), ``stale_ticks`` (ticks without one, from the
+    sent); the peer rule's drops (:mod:`armsync.live.guard`): ``foreign``, ``bad_key``,
+    ``out_of_window``, ``implausible`` (also in ``dropped``), ``capped_ticks`` and
+    ``overflow``; ``read_max`` (datagrams read at one tick, at most); ``new_samples`` (ticks
+    with one), ``stale_ticks`` (ticks without one, from the
     first to the last new sample); ``age_{mean,p99,max}_ms`` over the same ticks;
     ``last_sample_s``; ``leader_samples_missed`` (the controller's count); ``safe_mode_s``
     (when the watchdog entered safe mode) and ``safe_mode_after_last_ms``; and
@@ -58,6 +62,8 @@ class LiveRun:
     events: list[dict[str, object]]
     backend: str
     address: Any
+    #: the address datagrams were taken from (``None``: none came)
+    peer: Any = None
 
 
 def _q(values: Array, p: float) -> float:
@@ -102,7 +108,12 @@ def summarize(scenario: Scenario, ctrl: Any, inbox: Any, records: dict[str, Arra
         "step_max_us": 1e6 * _q(step, 100), "busy_p99_us": 1e6 * _q(r["busy_s"], 99),
         "received": float(inbox.received), "superseded": float(inbox.superseded),
         "out_of_order": float(inbox.out_of_order),
-        "dropped": float(inbox.superseded + inbox.out_of_order), "bad": float(inbox.bad),
+        "dropped": float(inbox.superseded + inbox.out_of_order + inbox.implausible),
+        "bad": float(inbox.bad),
+        "foreign": float(inbox.foreign), "bad_key": float(inbox.bad_key),
+        "out_of_window": float(inbox.out_of_window), "implausible": float(inbox.implausible),
+        "capped_ticks": float(inbox.capped_ticks), "overflow": float(inbox.overflow),
+        "read_max": float(r["read"].max()) if len(r["read"]) else 0.0,
         "lost": float(max(0, inbox.span - inbox.received)),
         "received_fraction": min(1.0, inbox.received / span),
         "new_samples": float(new.size), "stale_ticks": float(last + 1 - first - new.size),
@@ -113,7 +124,14 @@ def summarize(scenario: Scenario, ctrl: Any, inbox: Any, records: dict[str, Arra
         "safe_mode_after_last_ms": math.nan if safe is None else 1e3 * (safe - t_last),
         "sync_error_m": sync,
     }
-    return LiveRun(records, stats, list(ctrl.events), backend, address)
+    return LiveRun(records, stats, list(ctrl.events), backend, address, inbox.peer)
+
+
+def _peer(peer: Any) -> str:
+    """``host:port`` (``host:*``: any port) of the receiver's peer, ``none`` if none."""
+    if peer is None:
+        return "none"
+    return f"{peer[0]}:{'*' if peer[1] is None else peer[1]}"
 
 
 def format_table(run: LiveRun) -> str:
@@ -134,6 +152,10 @@ def format_table(run: LiveRun) -> str:
         f"samples   received {s['received']:.0f} ({100 * s['received_fraction']:.1f} %)  "
         f"dropped {s['dropped']:.0f}  bad {s['bad']:.0f}  lost {s['lost']:.0f}  "
         f"stale ticks {s['stale_ticks']:.0f}",
+        f"guard     peer {_peer(run.peer)}  foreign {s['foreign']:.0f}  bad key "
+        f"{s['bad_key']:.0f}  window {s['out_of_window']:.0f}  implausible "
+        f"{s['implausible']:.0f}  capped {s['capped_ticks']:.0f}  overflow "
+        f"{s['overflow']:.0f}",
         f"age       mean {s['age_mean_ms']:.3f} ms  p99 {s['age_p99_ms']:.3f} ms  "
         f"max {s['age_max_ms']:.3f} ms",
         f"watchdog  {safe}",

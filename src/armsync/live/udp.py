@@ -1,15 +1,19 @@
 """The leader's joint positions over UDP, and a fixed-rate loop of the controller fed by them.
 
-:func:`stream_leader` is the leader's side: it replays joint positions (a scenario's
-simulated run, a scenario's recorded leader held at the rate or at its own stamps, or any
-array) on deadlines, one datagram of :mod:`armsync.live.wire` per sample (:func:`encode`:
-``seq``, ``stamp``, the leader's ``n_m`` positions ``q_m``, little endian).
+:func:`stream_leader` (:mod:`armsync.live.sender`) is the leader's side: it replays joint
+positions (a scenario's simulated run, a scenario's recorded leader held at the rate or at
+its own stamps, or any array) on deadlines, one datagram of :mod:`armsync.live.wire` per
+sample (:func:`encode`: ``seq``, ``stamp``, the leader's ``n_m`` positions ``q_m``, little
+endian).
 :func:`run_receiver` is the follower's side: every tick of a fixed-rate loop it drains a
 non-blocking socket, keeps the newest sample, calls
 :meth:`armsync.controller.SyncController.command` (with ``None`` when no new sample came,
 so that the controller's watchdog sees the silence), and advances the scenario's follower
 (``n`` joints, :func:`armsync.plants.make_plant` with its ``[plant]``, MuJoCo or the ODE,
 as the sampled simulator does) by the measured period.
+The receiver takes datagrams under the peer rule of :mod:`armsync.live.guard` (one
+peer, a sequence window, plausible positions, a bound on the datagrams read per tick, an
+optional shared key): a datagram it drops never reaches the controller.
 ``python -m armsync.live.udp --help`` runs either side, or both (``--demo``).
 
 ``stamp`` and the receiver's clock are both ``time.monotonic()``: on one host (or with
@@ -24,12 +28,13 @@ References
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import gc
 import math
+import os
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -38,124 +43,38 @@ import numpy as np
 
 from armsync.backend import Backend
 from armsync.config import Scenario
+from armsync.errors import InputError
+from armsync.live.guard import (
+    Guard,
+    guard_for,
+    parse_peer,
+    read_key,
+)
+from armsync.live.options import (
+    PROG,
+    check_options,
+    parser,
+    resolve_option,
+    scenario_option,
+    send,
+)
+from armsync.live.sender import (
+    SPIN_S,
+    check_port,
+    leader_samples,
+    leader_stream,
+    sleep_until,
+    stream_leader,
+    udp_address,
+)
 from armsync.live.stats import LiveRun, format_table, summarize
 from armsync.live.wire import Inbox, Sample, decode, encode, newer
 from armsync.models.base import Array
 
-#: The last part of every wait that is spun instead of slept [s]: ``time.sleep`` wakes up
-#: 50-100 us late on Linux (timer slack and scheduling); spinning the rest absorbs that.
-SPIN_S = 200e-6
+__all__ = ["Guard", "Inbox", "LiveRun", "advance", "bind_receiver", "check_port", "decode",
+           "demo", "encode", "format_table", "guard_for", "leader_samples", "leader_stream",
+           "newer", "run_receiver", "sleep_until", "stream_leader"]
 
-__all__ = ["Inbox", "LiveRun", "advance", "bind_receiver", "decode", "demo", "encode",
-           "format_table", "leader_samples", "leader_stream", "newer", "run_receiver",
-           "sleep_until", "stream_leader"]
-
-
-def sleep_until(deadline: float, spin_s: float = SPIN_S) -> float:
-    """Wait until ``time.perf_counter()`` reaches ``deadline``; returns the wake-up time.
-
-    Sleeps until ``spin_s`` before the deadline, then spins.
-    """
-    while True:
-        now = time.perf_counter()
-        left = deadline - now
-        if left <= 0.0:
-            return now
-        if left > spin_s:
-            time.sleep(left - spin_s)
-
-
-def _address(host: str, port: int) -> tuple[int, Any]:
-    """The address family and socket address of ``host:port`` for UDP."""
-    family, _, _, _, addr = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
-    return family, addr
-
-
-def leader_samples(scenario: Scenario, rate_hz: float, duration_s: float) -> Array:
-    """The leader's joint positions of ``scenario`` every ``1/rate_hz``, shape ``(K, n_m)``.
-
-    ``K = round(duration_s * rate_hz)``. A recorded leader (``[leader] source =
-    "recorded"``) is its recording as a receiver at ``rate_hz`` sees it: row ``k`` is the
-    latest sample whose stamp has passed at ``k / rate_hz``
-    (:func:`armsync.recording.hold.hold_on_grid`, the simulator's rule; a NaN row, a
-    missing sample, passes). A simulated leader is :func:`armsync.simulator.simulate` of
-    ``scenario`` with ``t_end = duration_s``, its nearest samples to ``k / rate_hz``.
-    """
-    times = np.arange(round(duration_s * rate_hz)) / rate_hz
-    if scenario.recording is not None:
-        from armsync.recording.hold import hold_on_grid
-
-        data = scenario.recording.data
-        return np.ascontiguousarray(hold_on_grid(data.t, data.q, times)[0])
-    from armsync.simulator import simulate
-
-    sim = dataclasses.replace(scenario.simulation, t_end=duration_s)
-    result = simulate(dataclasses.replace(scenario, simulation=sim))
-    q_m = result["q_m"]
-    rows = np.clip(np.rint(times * scenario.simulation.sample_rate_hz), 0, len(q_m) - 1)
-    return np.ascontiguousarray(q_m[rows.astype(int)])
-
-
-def leader_stream(leader: Scenario | Array, rate_hz: float | None,
-                  duration_s: float | None) -> tuple[Array, Array]:
-    """``(times, samples)``: when each datagram leaves (since the first) [s], and its row.
-
-    ``rate_hz = None`` sends a recorded leader's samples at their own stamps (e.g. 30 fps
-    for a LeRobot episode), those before ``duration_s`` (default: all). Otherwise rows
-    of :func:`leader_samples` (a scenario, over ``duration_s``, by default its ``t_end``)
-    or of the array ``leader`` (until they or ``duration_s`` run out), every
-    ``1 / rate_hz``.
-    """
-    if rate_hz is None:
-        recording = leader.recording if isinstance(leader, Scenario) else None
-        if recording is None:
-            raise ValueError("rate_hz = None (the recording's own stamps) needs a scenario "
-                             "with a recorded leader")
-        t, q = np.asarray(recording.data.t, dtype=float), recording.data.q
-        keep = t < (math.inf if duration_s is None else duration_s)
-        return t[keep] - t[0], np.ascontiguousarray(q[keep], dtype=float)
-    if not (math.isfinite(rate_hz) and rate_hz > 0):
-        raise ValueError(f"rate_hz: must be a finite number > 0, got {rate_hz!r}")
-    if isinstance(leader, Scenario):
-        samples = leader_samples(leader, rate_hz, duration_s or leader.simulation.t_end)
-    else:
-        samples = np.asarray(leader, dtype=float)
-    if samples.ndim != 2 or samples.shape[1] == 0:
-        raise ValueError(f"leader: expected joint positions of shape (N, n), got "
-                         f"{samples.shape}")
-    if isinstance(leader, Scenario) and samples.shape[1] != leader.leader.n:
-        raise ValueError(f"leader: {samples.shape[1]} joint positions per sample for a "
-                         f"leader of {leader.leader.n} joints")
-    count = len(samples) if duration_s is None else min(len(samples),
-                                                        round(duration_s * rate_hz))
-    return np.arange(count) / rate_hz, samples[:count]
-
-
-def stream_leader(address: tuple[str, int], leader: Scenario | Array,
-                  rate_hz: float | None = 1000.0, duration_s: float | None = None, *,
-                  spin_s: float = SPIN_S) -> int:
-    """Send leader joint positions to ``address`` at ``rate_hz``; returns the count sent.
-
-    ``leader``: a scenario (its simulated run, or its recording held at ``rate_hz``,
-    :func:`leader_samples`, over ``duration_s``, by default its ``t_end``; ``rate_hz =
-    None``: a recording at its own stamps) or joint positions of shape ``(N, n)``, one
-    row per datagram (:func:`leader_stream`). Datagram ``k`` carries ``seq = k`` and
-    row ``k`` (``n_m`` values for a scenario); it leaves at ``t0 + times[k]`` (deadlines,
-    not sleeps of one period, so the rate does not drift). Send errors (no receiver
-    yet) are ignored.
-    """
-    times, samples = leader_stream(leader, rate_hz, duration_s)
-    count = len(samples)
-    family, addr = _address(*address)
-    with socket.socket(family, socket.SOCK_DGRAM) as sock:
-        t0 = time.perf_counter()
-        for k in range(count):
-            sleep_until(t0 + times[k], spin_s)
-            try:
-                sock.sendto(encode(k, time.monotonic(), samples[k]), addr)
-            except OSError:  # e.g. the receiver's port not open yet (ICMP refused)
-                pass
-    return count
 
 
 def advance(plant: Any, tau: Array, lag: float, period: float, quantum: float) -> float:
@@ -179,8 +98,11 @@ def advance(plant: Any, tau: Array, lag: float, period: float, quantum: float) -
 
 
 def bind_receiver(host: str = "127.0.0.1", port: int = 0) -> socket.socket:
-    """A non-blocking UDP socket bound to ``host:port`` (``port = 0``: any free port)."""
-    family, addr = _address(host, port)
+    """A non-blocking UDP socket bound to ``host:port`` (``port = 0``: any free port).
+
+    A port outside 0..65535 raises ``ValueError``.
+    """
+    family, addr = udp_address(host, check_port(port, any_free=True))
     sock = socket.socket(family, socket.SOCK_DGRAM)
     sock.bind(addr)
     sock.setblocking(False)
@@ -190,7 +112,8 @@ def bind_receiver(host: str = "127.0.0.1", port: int = 0) -> socket.socket:
 def run_receiver(source: socket.socket | tuple[str, int], scenario: Scenario, *,
                  duration_s: float, rate_hz: float | None = None, backend: Backend = "auto",
                  wait_s: float = 10.0, spin_s: float = SPIN_S,
-                 on_ready: Callable[[], object] | None = None) -> LiveRun:
+                 on_ready: Callable[[], object] | None = None,
+                 guard: Guard | None = None) -> LiveRun:
     """Run the controller at ``rate_hz`` for ``duration_s``, fed by UDP datagrams.
 
     ``source``: a bound socket (:func:`bind_receiver`) or ``(host, port)`` to bind.
@@ -208,7 +131,9 @@ def run_receiver(source: socket.socket | tuple[str, int], scenario: Scenario, *,
     1. advance the follower to the tick's wall time, last torque held (:func:`advance`:
        in steps of about ``1 / rate_hz``; a MuJoCo plant by whole timesteps, the plant's
        time within one timestep of the wall clock);
-    2. drain the socket (:class:`Inbox`), keeping the newest sample;
+    2. drain the socket (:class:`Inbox` under ``guard``, by default
+       :func:`~armsync.live.guard.guard_for` the scenario's leader: the first sender is
+       the peer, no key), keeping the newest acceptable sample;
     3. ``command(t, q_m, q, dq)`` with ``t`` the time since ``t0`` and ``q_m = None`` when
        no new sample came (the watchdog then holds the last one, and enters safe mode
        after ``safety.leader_timeout_s``).
@@ -256,8 +181,11 @@ def run_receiver(source: socket.socket | tuple[str, int], scenario: Scenario, *,
            "step_s": np.full(N, np.nan), "busy_s": np.full(N, np.nan),
            "age_s": np.full(N, np.nan), "seq": np.full(N, -1, dtype=np.int64),
            "q_m": np.full((N, n_m), np.nan), "q": np.full((N, n), np.nan),
-           "dq": np.full((N, n), np.nan), "tau": np.full((N, n), np.nan)}
-    inbox = Inbox(sock, n_m)
+           "dq": np.full((N, n), np.nan), "tau": np.full((N, n), np.nan),
+           "read": np.zeros(N, dtype=np.int64)}
+    if guard is None:
+        guard = receiver_guard(scenario)
+    inbox = Inbox(sock, n_m, guard)
     if on_ready is not None:
         on_ready()
     sample: Sample | None = inbox.wait(wait_s)
@@ -275,7 +203,7 @@ def run_receiver(source: socket.socket | tuple[str, int], scenario: Scenario, *,
             if k:  # the torque held since the last tick, in steps of about one period
                 t_plant += advance(follower, tau, now - t0 - t_plant, T, quantum)
                 sample = inbox.drain()
-                rec["period_s"][k] = now - prev
+                rec["period_s"][k], rec["read"][k] = now - prev, inbox.read
             q, dq = follower.q, follower.dq
             if sample is not None:
                 rec["seq"][k], stamp, rec["q_m"][k] = sample
@@ -297,9 +225,20 @@ def run_receiver(source: socket.socket | tuple[str, int], scenario: Scenario, *,
                      backend=ctrl.backend, address=address)
 
 
+def receiver_guard(scenario: Scenario, **settings: Any) -> Guard:
+    """:func:`~armsync.live.guard.guard_for` the scenario's leader (``settings``: the rest).
+
+    A recorded leader's ``joint_limit_tolerance`` is the margin beyond its joint limits.
+    """
+    tolerance = getattr(scenario.recording, "joint_limit_tolerance", None)
+    if tolerance is not None:
+        settings.setdefault("limit_margin", float(tolerance))
+    return guard_for(scenario.leader, **settings)
+
+
 def demo(scenario: str = "paper", *, duration_s: float = 1.0, rate_hz: float = 1000.0,
          tail_s: float = 0.2, backend: Backend = "auto", wait_s: float = 120.0,
-         recording_rate: bool = False) -> LiveRun:
+         recording_rate: bool = False, key: bytes | None = None) -> LiveRun:
     """Both sides on 127.0.0.1: a sender subprocess, the receiver here (``tail_s`` longer).
 
     ``scenario`` (a built-in name or a file) is loaded by both processes; the sender
@@ -307,20 +246,27 @@ def demo(scenario: str = "paper", *, duration_s: float = 1.0, rate_hz: float = 1
     the recording held at ``rate_hz``, or with ``recording_rate`` at its own stamps),
     the receiver runs ``duration_s + tail_s`` at ``rate_hz`` from the first datagram, so
     the watchdog's safe mode after the stream ends shows. The sender starts when the
-    receiver is ready.
+    receiver is ready. With ``key``, both sign and check (the sender reads it from a
+    temporary file of mode 0600, never from its command line).
     """
     from armsync.scenario import load_scenario
 
     sc = load_scenario(scenario)
-    with bind_receiver("127.0.0.1", 0) as sock:
+    with bind_receiver("127.0.0.1", 0) as sock, tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "armsync.live.udp", "--role", "sender", "--port",
                str(sock.getsockname()[1]), "--scenario", scenario, "--rate", repr(rate_hz),
                "--duration", repr(duration_s)] + ["--recording-rate"] * recording_rate
+        if key is not None:
+            path = os.path.join(tmp, "key")
+            with open(os.open(path, os.O_WRONLY | os.O_CREAT, 0o600), "wb") as f:
+                f.write(key)
+            cmd += ["--key-file", path]
         senders: list[subprocess.Popen[bytes]] = []
         try:
             run = run_receiver(sock, sc, duration_s=duration_s + tail_s, rate_hz=rate_hz,
                                backend=backend, wait_s=wait_s,
-                               on_ready=lambda: senders.append(subprocess.Popen(cmd)))
+                               on_ready=lambda: senders.append(subprocess.Popen(cmd)),
+                               guard=receiver_guard(sc, key=key))
         except BaseException:
             for sender in senders:
                 sender.kill()
@@ -332,43 +278,58 @@ def demo(scenario: str = "paper", *, duration_s: float = 1.0, rate_hz: float = 1
     return run
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m armsync.live.udp``: the sender, the receiver, or both (``--demo``)."""
-    p = argparse.ArgumentParser(prog="python -m armsync.live.udp", description=__doc__.split(
-        "\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--role", choices=("sender", "receiver"), default="receiver")
-    p.add_argument("--demo", action="store_true",
-                   help="run a sender subprocess and the receiver on 127.0.0.1")
-    p.add_argument("--host", default="127.0.0.1")
-    p.add_argument("--port", type=int, default=9870)
-    p.add_argument("--scenario", default="paper", help="built-in name or TOML file")
-    p.add_argument("--samples", help="sender: joint positions (N, n) from a .npy file")
-    p.add_argument("--rate", type=float, default=1000.0, help="[Hz] (default 1000)")
-    p.add_argument("--recording-rate", action="store_true",
-                   help="sender: a recorded leader at its own stamps, not held at --rate")
-    p.add_argument("--duration", type=float, default=2.0, help="[s] (default 2)")
-    p.add_argument("--backend", default="auto", choices=("auto", "numba", "fused", "numpy"),
-                   help="receiver: the SyncController backend")
-    p.add_argument("--wait", type=float, default=60.0,
-                   help="receiver: seconds to wait for the first datagram")
-    a = p.parse_args(argv)
-    if a.demo:
-        print(format_table(demo(a.scenario, duration_s=a.duration, rate_hz=a.rate,
-                                backend=a.backend, recording_rate=a.recording_rate)))
-        return 0
-    from armsync.scenario import load_scenario
-
-    if a.role == "sender":
-        leader = np.load(a.samples) if a.samples else load_scenario(a.scenario)
-        rate = None if a.recording_rate else a.rate
-        sent = stream_leader((a.host, a.port), leader, rate, a.duration)
-        how = "at the recording's stamps" if rate is None else f"at {rate:g} Hz"
-        print(f"sent {sent} samples to {a.host}:{a.port} {how}")
-        return 0
-    run = run_receiver((a.host, a.port), load_scenario(a.scenario), duration_s=a.duration,
-                       rate_hz=a.rate, backend=a.backend, wait_s=a.wait)
+def _receiver(a: argparse.Namespace, key: bytes | None) -> int:
+    sc = scenario_option(a.scenario)
+    settings: dict[str, Any] = {"key": key, "seq_window": a.seq_window,
+                                "max_per_tick": a.max_per_tick}
+    if a.peer is not None:
+        try:
+            settings["peer"] = parse_peer(a.peer)
+        except ValueError as exc:
+            raise InputError(f"--peer: {exc}") from None
+    if a.max_speed is not None:
+        settings["max_speed"] = a.max_speed
+    guard = receiver_guard(sc, **settings)
+    resolve_option(a.host, a.port)
+    try:
+        sock = bind_receiver(a.host, a.port)
+    except OSError as exc:
+        raise InputError(f"--port {a.port}: cannot listen on {a.host}:{a.port} "
+                         f"({exc.strerror or exc})") from None
+    with sock:
+        try:
+            run = run_receiver(sock, sc, duration_s=a.duration, rate_hz=a.rate,
+                               backend=a.backend, wait_s=a.wait, guard=guard)
+        except TimeoutError as exc:
+            raise InputError(f"--wait {a.wait:g}: {exc}; is a sender running (--role "
+                             f"sender --port {sock.getsockname()[1]})?") from None
     print(format_table(run))
     return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m armsync.live.udp``: the sender, the receiver, or both (``--demo``).
+
+    A bad option prints one line, ``python -m armsync.live.udp: error: ...`` naming it,
+    and returns 2 (as ``armsync`` does with an :class:`~armsync.errors.InputError`).
+    """
+    a = parser().parse_args(argv)
+    try:
+        check_options(a)
+        try:
+            key = read_key(a.key_file)
+        except ValueError as exc:
+            raise InputError(f"--key-file: {exc}" if a.key_file else str(exc)) from None
+        if a.demo:
+            scenario_option(a.scenario)
+            print(format_table(demo(a.scenario, duration_s=a.duration, rate_hz=a.rate,
+                                    backend=a.backend, recording_rate=a.recording_rate,
+                                    key=key)))
+            return 0
+        return send(a, key) if a.role == "sender" else _receiver(a, key)
+    except InputError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
