@@ -142,3 +142,20 @@ def test_a_condition_without_randomness_gives_one_run_for_every_seed(condition: 
     a, b = (simulate(variant(sc, "finite-difference", condition, seed)) for seed in (0, 1))
     same = np.array_equal(a["tau"], b["tau"])
     assert same == (condition not in RANDOM_CONDITIONS)
+
+
+@pytest.mark.parametrize("extra", [(), ("--bandwidths", "1")])
+@pytest.mark.parametrize(("option", "twice", "other"), [
+    ("--conditions", ["ideal", "ideal"], ["--sources", "oracle"]),
+    ("--sources", ["oracle", "virtual-manipulator", "oracle"], ["--conditions", "ideal"]),
+])
+def test_a_repeated_condition_or_source_is_refused(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], extra: tuple[str, ...], option: str,
+        twice: list[str], other: list[str]) -> None:
+    """Issue 29 item 28: `--conditions ideal ideal` wrote every row twice."""
+    out = tmp_path / "cmp"
+    assert main(["compare", "paper", "--out", str(out), "--t-end", "6", "--seeds", "1", option,
+                 *twice, *other, *extra, "--workers", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"{option}: {twice[0]!r} is given more than once" in err
+    assert "Traceback" not in err and not out.exists()  # refused before anything ran

@@ -90,3 +90,67 @@ def test_an_interrupt_in_each_engine_keeps_what_it_recorded(mode: str, kept_s: f
     # continuous: the path segments finished ([0, 5] s); realistic: every sample until 6 s
     assert result.t_end_s == pytest.approx(kept_s, abs=0.02)
     assert np.all(np.isfinite(result["x"])) and np.all(np.isfinite(result["tau"]))
+
+
+COMPARE = ["compare", "paper", "--t-end", "6", "--seeds", "1", "--conditions", "ideal",
+           "delay-5ms", "--sources", "virtual-manipulator", "finite-difference",
+           "--workers", "1", "--quiet"]
+
+
+def _counting_runs(monkeypatch: pytest.MonkeyPatch, stop_at: int | None) -> list[str]:
+    """The names of the full runs (t_end 6 s) simulated from now on; Ctrl-C at ``stop_at``."""
+    import armsync.simulator
+
+    real = getattr(armsync.simulator.simulate, "real", armsync.simulator.simulate)
+    ran: list[str] = []
+
+    def counting(sc: object, progress: object = None) -> object:
+        if sc.simulation.t_end == 6.0:  # type: ignore[attr-defined]  # not a compile run
+            if len(ran) == stop_at:
+                raise KeyboardInterrupt
+            ran.append(sc.name)  # type: ignore[attr-defined]
+        return real(sc, progress)  # type: ignore[arg-type]
+
+    counting.real = real  # type: ignore[attr-defined]
+    monkeypatch.setattr(armsync.simulator, "simulate", counting)
+    return ran
+
+
+@pytest.mark.parametrize(("extra", "table", "runs"), [
+    ((), "comparison.csv", 4),
+    (("--bandwidths", "1"), "frontier.csv", 6),  # with the oracle at each condition
+])
+def test_an_interrupted_compare_keeps_its_finished_runs_and_resumes(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, extra: tuple[str, ...], table: str,
+        runs: int) -> None:
+    """Issue 29 item 14: Ctrl-C during `compare` removed its directory and every finished run."""
+    from armsync.cli import main
+
+    out = tmp_path / "cmp"
+    first = _counting_runs(monkeypatch, stop_at=3)
+    assert main([*COMPARE, *extra, "--out", str(out)]) == 130  # Ctrl-C in the 4th run
+    assert len(first) == 3
+    assert len(list((out / "runs").glob("*.json"))) == 3  # the finished runs are kept
+    resumed = _counting_runs(monkeypatch, stop_at=None)
+    assert main([*COMPARE, *extra, "--out", str(out)]) == 0  # the same command: resumed
+    assert len(resumed) == runs - 3 and not set(resumed) & set(first)  # only the others ran
+    fresh = _counting_runs(monkeypatch, stop_at=None)
+    assert main([*COMPARE, *extra, "--out", str(tmp_path / "fresh")]) == 0
+    assert len(fresh) == runs
+    assert (out / table).read_text() == (tmp_path / "fresh" / table).read_text()
+
+
+def test_a_compare_on_the_directory_of_another_compare_is_refused(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+        ) -> None:
+    from armsync.cli import main
+
+    out = tmp_path / "cmp"
+    _counting_runs(monkeypatch, stop_at=1)
+    assert main([*COMPARE, "--out", str(out)]) == 130
+    capsys.readouterr()
+    ran = _counting_runs(monkeypatch, stop_at=None)
+    assert main([*COMPARE, "--out", str(out), "--set", "virtual.L1=2.0"]) == 2
+    assert "holds the runs of another compare" in capsys.readouterr().err and ran == []
+    assert main([*COMPARE, "--out", str(out), "--set", "virtual.L1=2.0", "--force"]) == 0
+    assert len(ran) == 4  # --force starts again

@@ -1,20 +1,45 @@
 """armsync: operational-space leader-follower synchronization through a virtual manipulator.
 
+The names below are imported when first used (PEP 562), so that ``import armsync``, which
+``python -m armsync`` and the ``armsync`` command do first, costs nothing: the command's
+entry point (:mod:`armsync.entry`) then handles a Ctrl-C during the heavy imports.
+
 References
 ----------
 .. [1] E. Kyrkjebø and K. Y. Pettersen, "Operational space synchronization of two
    robot manipulators through a virtual velocity estimate", Proc. 46th IEEE CDC, 2007.
 """
 
+from typing import TYPE_CHECKING, Any
+
 from armsync._version import __version__
-from armsync.analysis.metrics import compute_metrics  # noqa: E402
-from armsync.config import Scenario  # noqa: E402
-from armsync.models import ArmModel, Planar2  # noqa: E402
-from armsync.outputs import save_result  # noqa: E402
-from armsync.result import Result  # noqa: E402
-from armsync.result_load import load_result  # noqa: E402
-from armsync.scenario import load_scenario, scenario_names  # noqa: E402
-from armsync.simulator import simulate  # noqa: E402
+
+if TYPE_CHECKING:
+    from armsync.analysis.metrics import compute_metrics
+    from armsync.config import Scenario
+    from armsync.models import ArmModel, Planar2
+    from armsync.outputs import save_result
+    from armsync.result import Result
+    from armsync.result_load import load_result
+    from armsync.scenario import load_scenario, scenario_names
+    from armsync.simulator import simulate
+
+#: Where each public name lives.
+_HOMES = {"compute_metrics": "armsync.analysis.metrics", "Scenario": "armsync.config",
+          "ArmModel": "armsync.models", "Planar2": "armsync.models",
+          "save_result": "armsync.outputs", "Result": "armsync.result",
+          "load_result": "armsync.result_load", "load_scenario": "armsync.scenario",
+          "scenario_names": "armsync.scenario", "simulate": "armsync.simulator"}
 
 __all__ = ["ArmModel", "Planar2", "Result", "Scenario", "__version__", "compute_metrics",
            "load_result", "load_scenario", "save_result", "scenario_names", "simulate"]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _HOMES:
+        raise AttributeError(f"module 'armsync' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(_HOMES[name]), name)
+    globals()[name] = value
+    return value

@@ -1,7 +1,7 @@
-"""``python -m armsync``: the ``armsync`` command line."""
+"""``python -m armsync``: the ``armsync`` command line (:mod:`armsync.entry`)."""
 
 import sys
 
-from armsync.cli import main
+from armsync.entry import main
 
 sys.exit(main())

@@ -24,7 +24,7 @@ from armsync.cli_parser import (
     EXIT_USAGE,
     _parser,
 )
-from armsync.cli_scenario import _scenario, _with_overrides
+from armsync.cli_scenario import _scenario
 from armsync.cli_teleop import teleop
 from armsync.config import Scenario
 from armsync.errors import InputError, Interrupted, Stopped
@@ -94,8 +94,7 @@ def _run(args: argparse.Namespace) -> int:
     from armsync.analysis.metrics import compute_metrics
     from armsync.outputs import save_result
 
-    sc = _with_overrides(_scenario(args), args.mode, args.rate, args.follower,
-                         args.t_end)
+    sc = _scenario(args, args.mode, args.rate, args.follower, args.t_end)
     try:
         result = _simulate(sc, args.quiet)
     except Interrupted as stop:  # keep the run up to there, then stop as interrupted
@@ -130,7 +129,7 @@ def _theory(args: argparse.Namespace) -> int:
     from armsync.outputs import save_result
     from armsync.plots import lyapunov_figure, save_figure
 
-    sc = _with_overrides(_scenario(args), None, None, args.follower, args.t_end)
+    sc = _scenario(args, None, None, args.follower, args.t_end)
     result = _simulate(sc, args.quiet)
     report, series = stability_report(result, delta_v=args.delta_v, delta_e=args.delta_e,
                                       ell=args.ell, V_M=args.V_M)
@@ -169,8 +168,7 @@ def _sweep_gains(args: argparse.Namespace) -> int:
     from armsync.plots import gain_sweep_figure, save_figure
     from armsync.progress import count_bar
 
-    sc = _with_overrides(_scenario(args), args.mode, None, args.follower,
-                         args.t_end)
+    sc = _scenario(args, args.mode, None, args.follower, args.t_end)
     ks = args.k or DEFAULT_KS
     with count_bar(len(ks) * len(args.rules), "sweep-gains", "run", args.quiet) as done:
         rows = gain_sweep(sc, ks, args.rules, workers=args.workers, on_done=done)
@@ -226,26 +224,32 @@ def _compare(args: argparse.Namespace) -> int:
         COLUMNS,
         CONDITIONS,
         compare,
-        jobs_of,
+        compare_jobs,
+        kept_runs,
         markdown,
         medians,
+        variants_of,
     )
     from armsync.analysis.metrics import WINDOW_S
     from armsync.atomic import write_text_atomic
     from armsync.config import SOURCES
+    from armsync.jobs import compile_first
     from armsync.plots import comparison_figure, save_figure
-    from armsync.progress import count_bar
+    from armsync.progress import count_bar, notice
 
-    sc = _with_overrides(_scenario(args), None, None, None, args.t_end)
+    sc = _scenario(args, None, None, None, args.t_end)
     if args.bandwidths or args.scheduler:
         from armsync.cli_frontier import frontier_command
 
         return frontier_command(args, sc, _csv_text)
     sources, conditions = args.sources or SOURCES, args.conditions or tuple(CONDITIONS)
-    with count_bar(len(jobs_of(sc, sources, conditions, args.seeds)), "compare", "run",
-                   args.quiet) as done:
+    jobs = compare_jobs(sc, sources, conditions, args.seeds)
+    kept = kept_runs(args.out, sc, jobs)  # the runs an interrupted compare finished
+    compile_first(variants_of(sc, [j for i, j in enumerate(jobs) if i not in kept.done]),
+                  notice(args.quiet))
+    with count_bar(len(jobs), "compare", "run", args.quiet, initial=len(kept.done)) as done:
         rows = compare(sc, sources=sources, conditions=conditions, seeds=args.seeds,
-                       workers=args.workers, on_done=done)
+                       workers=args.workers, on_done=done, kept=kept)
     write_text_atomic(args.out / "comparison.csv", _csv_text(rows, COLUMNS))
     md = markdown(rows)
     write_text_atomic(args.out / "comparison.md", f"# {sc.name}: median RMS sync error [m] "
@@ -309,10 +313,10 @@ def _claimed_dispatch(args: argparse.Namespace, argv: list[str], started: float)
     """The subcommand, on its output directory checked and locked (:mod:`armsync.outdir`)."""
     if args.command not in _PRODUCERS:
         return _dispatch(args)
-    from armsync.outdir import claimed, record_command
+    from armsync.outdir import RESUMABLE, claimed, record_command
 
-    with claimed(args.out, force=args.force,
-                 resumable="sweep.json" if args.command == "sweep" else None):
+    with claimed(args.out, force=args.force, resumable=RESUMABLE.get(args.command),
+                 argv=argv, started=started):
         status = _dispatch(args)
         record_command(args.out, argv, started, status)
     return status

@@ -3,7 +3,8 @@
 Writes ``DIR/frontier.csv`` (one row per source x bandwidth x condition x seed),
 ``DIR/frontier.md`` (the best-bandwidth table and each condition's points and Pareto
 front), ``DIR/frontier.png`` and ``DIR/frontier.json`` (the rule and its inputs, which
-``armsync report DIR`` reads).
+``armsync report DIR`` reads). Each finished run is kept in ``DIR/runs/``: the same
+command on the same ``DIR`` resumes (:func:`armsync.analysis.comparison.kept_runs`).
 """
 
 from __future__ import annotations
@@ -26,8 +27,11 @@ def frontier_command(args: argparse.Namespace, sc: Scenario,
     from armsync.analysis.comparison import (
         CONDITIONS,
         FRONTIER_COLUMNS,
+        check_window,
         frontier_jobs,
+        kept_runs,
         run_frontier,
+        variants_of,
     )
     from armsync.analysis.frontier import (
         best_bandwidths,
@@ -40,17 +44,23 @@ def frontier_command(args: argparse.Namespace, sc: Scenario,
     )
     from armsync.analysis.metrics import WINDOW_S
     from armsync.atomic import write_text_atomic
+    from armsync.jobs import compile_first
     from armsync.plots import frontier_figure, save_figure
-    from armsync.progress import count_bar
+    from armsync.progress import count_bar, notice
 
     if not args.bandwidths:
         raise InputError("--scheduler: runs the frontier of --bandwidths; give the bandwidths "
                          "too (e.g. --bandwidths 1 10)")
     sources, conditions = args.sources or SOURCES, args.conditions or tuple(CONDITIONS)
     jobs = frontier_jobs(sources, args.bandwidths, conditions, args.seeds)
-    with count_bar(len(jobs), "compare", "run", args.quiet) as done:
+    check_window(sc)
+    kept = kept_runs(args.out, sc, jobs)  # the runs an interrupted frontier finished
+    if args.scheduler is None:  # Dask workers compile on their own machines
+        compile_first(variants_of(sc, [j for i, j in enumerate(jobs) if i not in kept.done]),
+                      notice(args.quiet))
+    with count_bar(len(jobs), "compare", "run", args.quiet, initial=len(kept.done)) as done:
         rows = run_frontier(sc, jobs, workers=args.workers, scheduler=args.scheduler,
-                            on_done=done)
+                            on_done=done, kept=kept)
     factor = args.tv_limit
     write_text_atomic(args.out / "frontier.csv", csv_text(rows, FRONTIER_COLUMNS))
     write_text_atomic(args.out / "frontier.md", markdown(

@@ -21,6 +21,14 @@ DELAY_S = 1.0
 LOG_STEP_PERCENT = 10
 
 
+def notice(quiet: bool) -> Callable[[str], None]:
+    """``say(text)``: one line on stderr at once, or nothing when ``quiet``."""
+    def say(text: str) -> None:
+        if not quiet:
+            print(text, file=sys.stderr, flush=True)
+    return say
+
+
 def stderr_is_terminal() -> bool:
     """Whether stderr is an interactive terminal (not a file, a pipe or closed)."""
     try:

@@ -4,12 +4,12 @@ Points are handed to the pool a few at a time (four per worker in flight), so a 
 millions of points starts at once and holds a window, not every point, in memory. A
 worker that dies (killed, or out of memory) breaks the pool: the pool is started again
 and the points that were in flight are run once more, up to :data:`RESTARTS` times;
-after that the sweep stops (exit 3) with what is done kept, resumable.
+after that the sweep stops (exit 3) with what is done kept, resumable. The workers
+are those of :func:`armsync.parallel.new_pool`: they die with the parent.
 """
 
 from __future__ import annotations
 
-import signal
 import sys
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -18,29 +18,12 @@ from itertools import islice
 from typing import Any
 
 from armsync.errors import Stopped
+from armsync.parallel import new_pool, stop_pool
 
 #: Times the pool is started again after a worker died, per sweep.
 RESTARTS = 2
 #: Points in flight per worker.
 WINDOW = 4
-
-
-def _stop(pool: ProcessPoolExecutor) -> None:
-    """Stop every worker of ``pool`` now (on Ctrl-C or SIGTERM too: none is left behind).
-
-    SIGKILL: a worker holds nothing to save (the parent writes the outcomes), and a
-    forked worker that has not yet reset its handlers (:func:`_worker_signals`) must not
-    run the parent's SIGTERM handler.
-    """
-    for proc in list((getattr(pool, "_processes", None) or {}).values()):
-        proc.kill()
-    pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _worker_signals() -> None:
-    """In a worker: Ctrl-C is the parent's to handle, SIGTERM simply ends the worker."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _submit(pool: ProcessPoolExecutor, running: dict[Future[dict[str, Any]], Any],
@@ -57,7 +40,7 @@ def pool_results(run: Callable[..., dict[str, Any]], points: Iterable[Any], work
     retry: list[Any] = []
     restarts = 0
     while True:
-        pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_signals)
+        pool = new_pool(workers)
         running: dict[Future[dict[str, Any]], Any] = {}
         try:
             _submit(pool, running, run, retry, args)
@@ -89,4 +72,4 @@ def pool_results(run: Callable[..., dict[str, Any]], points: Iterable[Any], work
                   f"starting the pool again and running its {len(retry)} unfinished points "
                   f"once more ({restarts} of {RESTARTS})", file=sys.stderr)
         finally:
-            _stop(pool)
+            stop_pool(pool)

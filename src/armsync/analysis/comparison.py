@@ -6,25 +6,35 @@ every source follow :func:`armsync.control.estimators.bandwidth_of` (equal bandw
 :func:`at_bandwidth` moves that bandwidth (``armsync compare --bandwidths``, issue 18):
 :func:`frontier_jobs` and :func:`run_frontier` run each source at each bandwidth, for the
 analysis of :mod:`armsync.analysis.frontier`.
+
+Both keep each finished run (:class:`armsync.finished.FinishedRuns`, given as ``kept``)
+and run only the others (:func:`armsync.jobs.run_rows`): the same command on the same
+``--out`` resumes. Before any worker starts, :func:`armsync.jobs.compile_first` compiles
+(or loads) the kernels of :func:`variants_of` in the parent, saying so when numba's cache
+misses them.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from armsync._version import __version__
 from armsync.analysis.metrics import WINDOW_S, compute_metrics
 from armsync.config import SOURCES, Scenario
 from armsync.config_link import LinkSettings
 from armsync.control.estimators import bandwidth_of
 from armsync.errors import InputError
+from armsync.finished import FinishedRuns
 from armsync.hardware import SensorSettings
-from armsync.parallel import map_ordered
+from armsync.jobs import run_rows
 from armsync.result import Result
+from armsync.scenario import to_toml
 
 #: The sensing conditions of the comparison (name -> sensor settings without the seed;
 #: the key ``"link"``: ``[link]`` settings instead). ``delay-*`` and ``jitter-0.5ms`` are
@@ -58,6 +68,10 @@ FRONTIER_COLUMNS = ("source", "bandwidth_rad_s", "condition", "seed", "sync_rms_
                     "status")
 #: One run of a frontier: ``(source, bandwidth [rad/s] or None, condition, seed)``.
 FrontierJob = tuple[str, float | None, str, int]
+#: One run of a comparison: ``(source, condition, seed)``.
+CompareJob = tuple[str, str, int]
+#: The record of a comparison's directory, which makes it resumable (:func:`kept_runs`).
+RECORD = "compare.json"
 COLUMNS = ("source", "condition", "seed", "sync_rms_m", "sync_peak_m", "velocity_rms_mps",
            "torque_rms_Nm", "torque_tv_Nm_per_s", "status")
 
@@ -94,6 +108,31 @@ def check_conditions(conditions: Sequence[str]) -> None:
             raise InputError(f"condition: unknown {c!r}; known: {', '.join(CONDITIONS)}")
 
 
+def check_choices(sources: Sequence[str], conditions: Sequence[str]) -> None:
+    """Raise :class:`InputError` for an unknown or a repeated source or condition.
+
+    A repeated name would run (and write) the same rows twice: it is refused, naming the
+    option, rather than silently dropped.
+    """
+    for s in sources:
+        if s not in SOURCES:
+            raise InputError(f"--sources: unknown {s!r}; known: {', '.join(SOURCES)}")
+    check_conditions(conditions)
+    for option, names in (("--sources", sources), ("--conditions", conditions)):
+        repeated = [n for i, n in enumerate(names) if n in names[:i]]
+        if repeated:
+            raise InputError(f"{option}: {repeated[0]!r} is given more than once; name each "
+                             "once")
+
+
+def check_window(sc: Scenario) -> None:
+    """Raise :class:`InputError` when the run ends before the metric window begins."""
+    if sc.simulation.t_end <= WINDOW_S[0]:
+        raise InputError(f"simulation.t_end: {sc.simulation.t_end:g} s leaves the comparison's "
+                         f"metric window [{WINDOW_S[0]:g}, {WINDOW_S[1]:g}] s empty; use > "
+                         f"{WINDOW_S[0]:g} s")
+
+
 def jobs_of(sc: Scenario, sources: Sequence[str], conditions: Sequence[str], seeds: int
             ) -> list[tuple[Scenario, str, str, int]]:
     """The runs of a comparison, in the order source x condition x seed.
@@ -101,9 +140,9 @@ def jobs_of(sc: Scenario, sources: Sequence[str], conditions: Sequence[str], see
     Raises
     ------
     InputError
-        For a condition that is not one of :data:`CONDITIONS`.
+        For an unknown or a repeated source or condition (:func:`check_choices`).
     """
-    check_conditions(conditions)
+    check_choices(sources, conditions)
     return [(sc, s, c, seed) for s in sources for c in conditions for seed in seeds_of(c, seeds)]
 
 
@@ -170,33 +209,75 @@ def _peak(values: np.ndarray) -> float | None:
     return float(finite.max()) if finite.size else None
 
 
-def _run(args: tuple[Scenario, str, str, int]) -> dict[str, Any]:
+def comparison_row(sc: Scenario, job: CompareJob) -> dict[str, Any]:
+    """The ``comparison.csv`` row of one run ``(source, condition, seed)`` of ``sc``.
+
+    A module-level function: the process pool calls it.
+    """
     from armsync.simulator import simulate
 
-    sc, source, condition, seed = args
+    source, condition, seed = job
     return row_of(simulate(variant(sc, source, condition, seed)), source, condition, seed)
 
 
 def compare(sc: Scenario, *, sources: Sequence[str] = SOURCES,
             conditions: Sequence[str] = tuple(CONDITIONS), seeds: int = 3,
-            workers: int = 1, on_done: Callable[[], None] | None = None
-            ) -> list[dict[str, Any]]:
+            workers: int = 1, on_done: Callable[[], None] | None = None,
+            kept: FinishedRuns | None = None) -> list[dict[str, Any]]:
     """All rows, in the order source x condition x seed (independent of ``workers``).
 
     A condition without randomness runs once, with seed 0 (:func:`seeds_of`).
-    ``on_done()`` is called after each run (for a progress bar).
+    ``on_done()`` is called after each run (for a progress bar). With ``kept``, the runs
+    it holds are not run again and each new one is kept as it finishes.
+    """
+    return run_rows(comparison_row, sc, compare_jobs(sc, sources, conditions, seeds),
+                    workers=workers, on_done=on_done, kept=kept)
+
+
+def compare_jobs(sc: Scenario, sources: Sequence[str], conditions: Sequence[str], seeds: int
+                 ) -> list[CompareJob]:
+    """The runs ``(source, condition, seed)`` of :func:`compare`, checked before any runs.
+
+    Raises
+    ------
+    InputError
+        For a repeated or unknown source or condition (:func:`jobs_of`), a run that ends
+        before the metric window, or a variant the scenario refuses.
     """
     jobs = jobs_of(sc, sources, conditions, seeds)
-    if sc.simulation.t_end <= WINDOW_S[0]:
-        raise InputError(f"simulation.t_end: {sc.simulation.t_end:g} s leaves the comparison's "
-                         f"metric window [{WINDOW_S[0]:g}, {WINDOW_S[1]:g}] s empty; use > "
-                         f"{WINDOW_S[0]:g} s")
+    check_window(sc)
     for job in jobs[:1]:
         try:
             variant(*job)  # reject bad input before running
         except ValueError as exc:
             raise InputError(str(exc)) from None
-    return map_ordered(_run, jobs, workers, on_done)
+    return [job[1:] for job in jobs]
+
+
+def kept_runs(out: Path, sc: Scenario, jobs: Sequence[CompareJob] | Sequence[FrontierJob]
+              ) -> FinishedRuns:
+    """The finished runs of the comparison (or frontier) ``jobs`` of ``sc`` in ``out``.
+
+    The record :data:`RECORD` holds the digest of the scenario (every field,
+    :func:`armsync.scenario.to_toml`), the armsync version and the jobs: the same command
+    resumes, another one is refused (:class:`armsync.finished.FinishedRuns`).
+    """
+    return FinishedRuns(out, RECORD, {"scenario": to_toml(sc), "armsync": __version__}, jobs)
+
+
+def variants_of(sc: Scenario, jobs: Iterable[CompareJob | FrontierJob]) -> list[Scenario]:
+    """The scenario of each run of ``jobs`` (:func:`variant`; a frontier's with its bandwidth).
+
+    Raises
+    ------
+    InputError
+        For a variant the scenario refuses.
+    """
+    try:
+        return [variant(sc, job[0], job[2], job[3], job[1]) if len(job) == 4
+                else variant(sc, *job) for job in jobs]
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
 
 
 def medians(rows: Sequence[dict[str, Any]], column: str) -> dict[tuple[str, str], float]:
@@ -243,15 +324,13 @@ def frontier_jobs(sources: Sequence[str], bandwidths: Sequence[float],
     Raises
     ------
     InputError
-        For an unknown source or condition, or a bandwidth that is not a finite number > 0.
+        For an unknown or a repeated source or condition, or a bandwidth that is not a
+        finite number > 0.
     """
-    for s in sources:
-        if s not in SOURCES:
-            raise InputError(f"--sources: unknown {s!r}; known: {', '.join(SOURCES)}")
+    check_choices(sources, conditions)
     for b in bandwidths:
         if not (b > 0 and np.isfinite(b)):
             raise InputError(f"--bandwidths: expected finite numbers > 0, got {b!r}")
-    check_conditions(conditions)
     chosen = list(dict.fromkeys([*sources, "oracle"]))
     return [(s, b, c, seed) for s in chosen
             for b in ([None] if s in BANDWIDTH_FREE else list(dict.fromkeys(bandwidths)))
@@ -271,40 +350,20 @@ def frontier_row(sc: Scenario, job: FrontierJob) -> dict[str, Any]:
     return {**row, "bandwidth_rad_s": bandwidth}
 
 
-def _frontier_row(args: tuple[Scenario, FrontierJob]) -> dict[str, Any]:
-    return frontier_row(*args)
-
-
-def _indexed_row(sc: Scenario, item: tuple[int, FrontierJob]) -> dict[str, Any]:
-    return {**frontier_row(sc, item[1]), "_index": item[0]}
-
-
 def run_frontier(sc: Scenario, jobs: Sequence[FrontierJob], *, workers: int = 1,
-                 scheduler: str | None = None, on_done: Callable[[], None] | None = None
-                 ) -> list[dict[str, Any]]:
+                 scheduler: str | None = None, on_done: Callable[[], None] | None = None,
+                 kept: FinishedRuns | None = None) -> list[dict[str, Any]]:
     """The rows of ``jobs``, in their order, on local processes or a Dask cluster.
 
-    ``workers`` processes (:func:`armsync.parallel.map_ordered`), or the Dask scheduler at
-    ``scheduler`` (:func:`armsync.sweep_dask.dask_results`, as ``armsync sweep
-    --scheduler`` does).
+    ``workers`` processes, or the Dask scheduler at ``scheduler``
+    (:func:`armsync.sweep_dask.dask_results`, as ``armsync sweep --scheduler`` does);
+    the runs of ``kept`` are not run again (:func:`run_rows`).
     """
-    if sc.simulation.t_end <= WINDOW_S[0]:
-        raise InputError(f"simulation.t_end: {sc.simulation.t_end:g} s leaves the comparison's "
-                         f"metric window [{WINDOW_S[0]:g}, {WINDOW_S[1]:g}] s empty; use > "
-                         f"{WINDOW_S[0]:g} s")
+    check_window(sc)
     for source, bandwidth, condition, seed in jobs[:1]:
         try:
             variant(sc, source, condition, seed, bandwidth)  # reject bad input before running
         except ValueError as exc:
             raise InputError(str(exc)) from None
-    if scheduler is None:
-        return map_ordered(_frontier_row, [(sc, job) for job in jobs], workers, on_done)
-    from armsync.sweep_dask import dask_results
-
-    rows: list[dict[str, Any]] = []
-    for row in dask_results(scheduler, _indexed_row, enumerate(jobs), sc):
-        rows.append(row)
-        if on_done is not None:
-            on_done()
-    rows.sort(key=lambda r: r["_index"])
-    return [{k: v for k, v in r.items() if k != "_index"} for r in rows]
+    return run_rows(frontier_row, sc, jobs, workers=workers, scheduler=scheduler,
+                    on_done=on_done, kept=kept)

@@ -6,15 +6,24 @@ stale cache, the cache lives in a directory named after a digest of the package'
 sources: ``$NUMBA_CACHE_DIR`` if the user set it, else
 ``$XDG_CACHE_HOME/armsync/numba-<digest>`` (``~/.cache`` by default). A second process
 loads the compiled code from there instead of compiling it again.
+
+A cold cache (a first run, or sources changed) compiles for a minute or two:
+:func:`compile_notice` says so before, as numba starts a compile that its cache could not
+serve (numba's ``numba:compile`` event comes only after a cache miss).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
+import threading
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import numba
+from numba.core import event
 
 _PACKAGE = Path(__file__).resolve().parents[1]
 
@@ -36,3 +45,82 @@ def cache_dir() -> Path:
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
     numba.config.CACHE_DIR = str(cache_dir())  # type: ignore[attr-defined]
+
+
+#: Seconds the first compile of the kernels of one run took, per backend (arm family) and
+#: engine: numba's ``numba:compile`` events timed around one 10 ms ``simulate`` each, with
+#: ``NUMBA_CACHE_DIR`` empty, on the project's 2-core machine shared with other jobs
+#: (numba 0.68.1, Python 3.11; a quiet machine is faster): the paper (``numba``, two-link
+#: arms) at 1 kHz with ideal sensors (sampled: 28 s), noise 1e-4 (realistic: 65 s) and
+#: continuous (17 s), and ur5-to-ur10 (``fused``, 6-DOF URDF arms in pose coordinates:
+#: 127 s, the realistic engine assumed alike).
+COMPILE_S: dict[tuple[str, str], float] = {
+    ("numba", "sampled"): 28.0, ("numba", "realistic"): 65.0, ("numba", "continuous"): 17.0,
+    ("fused", "sampled"): 127.0, ("fused", "realistic"): 127.0,
+}
+#: The figure for a backend and engine without one of their own.
+DEFAULT_COMPILE_S = 60.0
+#: What the notice says; ``{seconds}`` from :data:`COMPILE_S`.
+NOTICE = "armsync: compiling the kernels for this arm pair (once, about {seconds:.0f} s)"
+
+
+def compile_seconds(backend: str, engine: str) -> float:
+    """About how long the first compile of a run on ``backend`` and ``engine`` takes [s]."""
+    return COMPILE_S.get((backend, engine), DEFAULT_COMPILE_S)
+
+
+class _Notice(event.Listener):
+    """Calls ``write(text)`` as numba starts its first compile of armsync code, once."""
+
+    def __init__(self, write: Callable[[str], None], seconds: float) -> None:
+        self.write, self.seconds, self.said = write, seconds, False
+
+    def on_start(self, ev: Any) -> None:
+        module = getattr(ev.data["dispatcher"].py_func, "__module__", None) or ""
+        if not self.said and module.startswith("armsync."):  # None: numba's own helpers
+            self.said = True
+            self.write(NOTICE.format(seconds=self.seconds))
+
+    def on_end(self, ev: Any) -> None:
+        pass
+
+
+@contextlib.contextmanager
+def compile_notice(write: Callable[[str], None], seconds: float) -> Iterator[None]:
+    """Within: ``write(NOTICE)`` once, before numba compiles what its cache did not have.
+
+    numba's ``numba:compile`` event starts only after its cache missed: nothing is
+    written when every kernel loads from the cache. ``seconds``: the figure the notice
+    gives (:func:`compile_seconds`).
+    """
+    listener = _Notice(write, seconds)
+    event.register("numba:compile", listener)
+    try:
+        yield
+    finally:
+        event.unregister("numba:compile", listener)
+
+
+def interruptible(fn: Callable[[], None], poll_s: float = 0.1) -> None:
+    """``fn()`` in a daemon thread, the calling (main) thread waiting for it.
+
+    LLVM optimizes a kernel in one long C call, during which the main thread cannot run a
+    signal handler: a compile in the main thread ignores Ctrl-C and SIGTERM for as long as
+    it lasts (a minute or two). Waiting here, the main thread takes the signal at once
+    (``KeyboardInterrupt``); the compiling thread is left to die with the process. An
+    exception of ``fn`` is raised here.
+    """
+    failed: list[BaseException] = []
+
+    def target() -> None:
+        try:
+            fn()
+        except BaseException as exc:  # handed to the waiting thread
+            failed.append(exc)
+
+    worker = threading.Thread(target=target, daemon=True, name="armsync-compile")
+    worker.start()
+    while worker.is_alive():
+        worker.join(poll_s)
+    if failed:
+        raise failed[0]
