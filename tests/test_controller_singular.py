@@ -7,16 +7,18 @@ call (``ControllerInputError``, ``NonFiniteCommand``) leaves every piece of stat
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from typing import Any
 
+import numba
 import numpy as np
 import pytest
 
 import armsync
 from armsync.controller import ControllerInputError, NonFiniteCommand, SyncController
-from armsync.fast.pose import pose_singularity_measure
+from armsync.models.pose import coordinate_singularity
 
 Q_M, Q, DQ = np.array([-0.92, 2.40]), np.array([-0.49, 2.54]), np.array([0.1, -0.2])
 BACKENDS = ("numba", "numpy")
@@ -129,14 +131,22 @@ def test_the_fused_urdf_controller_enters_the_same_safe_mode(ur: armsync.Scenari
     np.testing.assert_allclose(taus[0], taus[1], rtol=1e-12)
 
 
+@numba.njit(cache=False)
+def _compiled_measure(H, J6, R_ref, rows):  # noqa: ANN001, ANN202
+    return coordinate_singularity(H, J6, R_ref, rows)
+
+
 def test_the_compiled_pose_measure_is_the_models(ur: armsync.Scenario) -> None:
+    """The fused controller's compiled measure is the model's (one function, two runs)."""
     rng = np.random.default_rng(29)
-    for arm in (ur.leader, ur.follower):
+    panda = armsync.load_scenario("ur5-to-panda").follower
+    so101 = armsync.load_scenario("so101-to-ur5").leader
+    for arm in (ur.leader, ur.follower, panda, so101):
         for _ in range(20):
-            q = rng.uniform(-3.0, 3.0, 6)
+            q = rng.uniform(-3.0, 3.0, arm.n)
             H, J6 = arm.raw_placement_jacobian(q)
-            got = pose_singularity_measure(np.asarray(J6), np.asarray(H),
-                                           arm.reference_rotation)
+            got = _compiled_measure(np.asarray(H), np.asarray(J6), arm.reference_rotation,
+                                    arm.coordinate_rows)
             assert got == pytest.approx(arm.singularity_measure(q), rel=1e-12, abs=1e-15)
 
 
@@ -203,3 +213,11 @@ def test_reset_refuses_bad_virtual_states_naming_them(paper: armsync.Scenario,
         with pytest.raises(ControllerInputError, match=rf"^{name}: "):
             ctrl.reset(**kw)
     assert _snapshot(ctrl) == before
+
+
+def test_another_velocity_source_is_refused_not_ignored() -> None:
+    """SyncController runs the virtual manipulator only: it says so (issue 24)."""
+    sc = armsync.load_scenario("paper")
+    fc = dataclasses.replace(sc.follower_control, velocity_source="high-gain-observer")
+    with pytest.raises(ControllerInputError, match="velocity_source: SyncController"):
+        SyncController(dataclasses.replace(sc, follower_control=fc))

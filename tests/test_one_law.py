@@ -26,8 +26,9 @@ from tests.conftest import with_sim
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "armsync"
 EQUATIONS = Path(__file__).resolve().parents[1] / "docs" / "equations.md"
-#: Lines a source file may have.
-MAX_LINES = 400
+#: A source file past this many lines holds more than one concept (issue 25: ~400 lines is
+#: a review signal, printed by shared/hooks/before-stop; this is the ceiling).
+MAX_LINES = 600
 #: The laws whose tags must appear in exactly one file.
 LAW_TAGS = ("8", "10", "11", "19", "21", "22", "24", "26", "28")
 #: Same source, compiled or not: the differences are round-off of a different order of
@@ -137,7 +138,7 @@ def test_models_and_control_import_nothing_above_them() -> None:
             assert not [t for t in targets if t.startswith(above)], (m, targets)
 
 
-def test_no_source_file_is_over_400_lines() -> None:
+def test_no_source_file_is_over_the_ceiling() -> None:
     sizes = {str(p.relative_to(SRC)): len(p.read_text().splitlines()) for p in SRC.rglob("*.py")}
     assert {k: v for k, v in sizes.items() if v > MAX_LINES} == {}
 
@@ -170,13 +171,9 @@ def test_compiled_and_numpy_paths_agree_on_every_builtin_scenario(name: str) -> 
     """Sampled runs (every realistic one as it is) to round-off; continuous: the same RHS."""
     sc = armsync.load_scenario(name)
     slow, fast = _backends(sc)
-    if not square(sc):  # n != m: the numpy path only, and the compiled ones say so
-        assert fast == "numpy"
-        for backend in ("numba", "fused"):
-            with pytest.raises(ValueError, match="simulation.backend"):
-                with_sim(sc, backend=backend)
-        return
-    assert fast != "numpy", f"{name} has no compiled path"
+    assert fast != "numpy", f"{name} has no compiled path"  # n != m arms too (fused)
+    if not square(sc):
+        assert fast == "fused"
     mode = sc.simulation.mode
     sampled = with_sim(sc, mode="sampled", t_end=T_COMPARE)
     assert_same(armsync.simulate(with_sim(sampled, backend=slow)),

@@ -11,19 +11,25 @@ Backend = Literal["auto", "numba", "fused", "numpy"]
 
 
 def _pose_pair(sc: Scenario) -> bool:
-    """6-DOF pose-zyx URDF arms and a law the fused step has (not the adaptive one)."""
+    """URDF arms in rows of the pose (any n >= m) and a law the fused step has.
+
+    Not the adaptive law (its regressor is Pinocchio's, called between the laws), not the
+    planar coordinate choices of URDF arms.
+    """
     arms = (sc.leader, sc.follower)
     return sc.follower_control.law != "adaptive" and all(
-        type(a).__name__ == "PinocchioArm" and getattr(a, "coordinates", "") == "pose-zyx"
-        and a.n == 6 for a in arms)  # n = m = 6: not a redundant arm
+        type(a).__name__ == "PinocchioArm" and getattr(a, "coordinate_rows", None) is not None
+        for a in arms)
 
 
 def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused", "numpy"]:
     """The implementation a scenario gets (the only place a backend is chosen).
 
     ``"auto"``: ``"numba"`` (everything compiled) for two-link scenarios, ``"fused"``
-    (fewest Pinocchio calls + one compiled call for the laws) for 6-DOF ``pose-zyx``
-    URDF pairs, ``"numpy"`` otherwise (numba is a core dependency). Every backend runs the same
+    (fewest Pinocchio calls + one compiled call for the laws) for URDF pairs in rows of
+    the pose (``pose-zyx``, ``position``, ``position-yaw``, component lists; any ``n >= m``,
+    redundant arms included) with a law other than the adaptive one, ``"numpy"``
+    otherwise (numba is a core dependency). Every backend runs the same
     functions of :mod:`armsync.control`, compiled or not.
     """
     from armsync.models.planar2 import Planar2
@@ -32,7 +38,8 @@ def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused",
     if backend == "numba" and not two_link:
         raise InputError("simulation.backend: 'numba' covers two-link (Planar2) arms only")
     if backend == "fused" and not _pose_pair(sc):
-        raise InputError("simulation.backend: 'fused' covers 6-DOF pose-zyx URDF arms only")
+        raise InputError("simulation.backend: 'fused' covers URDF arms in rows of the pose "
+                         "(not planar coordinates) and laws other than 'adaptive'")
     if backend == "numpy":
         return "numpy"
     if two_link:

@@ -19,7 +19,13 @@ from typing import Any, Literal
 import numpy as np
 
 from armsync.config_control import AdaptationSettings, controller_model, sub_table
-from armsync.config_leader import RecordedLeader, check_recorded, positive, vector
+from armsync.config_leader import (
+    RecordedLeader,
+    check_plausible,
+    check_recorded,
+    positive,
+    vector,
+)
 from armsync.config_link import LinkSettings, check_link
 from armsync.config_mapping import (
     ResolvedMap,
@@ -27,13 +33,11 @@ from armsync.config_mapping import (
     check_mapped_recording,
     resolve_map,
 )
-from armsync.config_redundancy import NullspaceSettings, check_dimensions, joint_range
+from armsync.config_redundancy import NullspaceSettings, check_dimensions
 from armsync.hardware import ActuatorSettings, PlantSettings, SafetySettings, SensorSettings
-from armsync.live.guard import guard_for
 from armsync.models.base import ArmModel, Array, coordinate_count
 from armsync.models.planar2 import Planar2
 from armsync.path import TrapezoidalPath
-from armsync.recording.hold import central_velocity
 
 #: Points along the desired path checked for reachability before a run.
 PATH_CHECK_POINTS = 101
@@ -91,51 +95,6 @@ def gain_matrix(value: object, n: int, name: str) -> Array:
         raise ValueError(f"{name}: must be positive definite (smallest eigenvalue {eig_min:g})")
     mat.setflags(write=False)
     return mat
-
-
-def check_plausible(rec: RecordedLeader, leader: ArmModel) -> None:
-    """Refuse a recording that the leader arm cannot have made (degrees read as radians).
-
-    A sample beyond :func:`armsync.config_redundancy.joint_range` (the limits themselves
-    are the recording's own check; this adds one turn, 2 pi, either way for a joint without
-    limits, such as a two-link arm's) by more than ``joint_limit_tolerance``, or a joint
-    speed (:func:`armsync.recording.hold.central_velocity`) above the leader's velocity
-    limits (:func:`armsync.live.guard.guard_for`: a URDF's ``velocityLimit``, else
-    ``MAX_SPEED`` = 10 rad/s, ten times the 1 rad/s of the paper's 1 m/s speed cap on its
-    1 m links). Values beyond 2 pi in a recording read as radians get the ``--units deg``
-    hint.
-
-    Raises
-    ------
-    ValueError
-        Naming ``leader.recording``, the file, the row and the column.
-    """
-    data = rec.data
-    names = rec.joint_columns or data.names
-    lo, hi = joint_range(leader)
-    tol = float(rec.joint_limit_tolerance)
-    with np.errstate(invalid="ignore"):
-        out = (data.q < lo - tol) | (data.q > hi + tol)
-        big = rec.units == "rad" and bool(np.nanmax(np.abs(data.q)) > 2.0 * np.pi)
-    hint = ("; the values look like degrees: use --units deg (armsync teleop), units = "
-            "\"deg\" in [leader.recording]" if big else "")
-    where = f"leader.recording: {data.source}"
-    if out.any():
-        i, j = (int(v) for v in np.argwhere(out)[0])
-        raise ValueError(f"{where}: {data.where(i + 1)}, column {names[j]!r}: "
-                         f"{data.q[i, j]:.6g} rad is outside the leader's joint range "
-                         f"[{lo[j]:.4g}, {hi[j]:.4g}] (its limits; -+2 pi for a joint "
-                         f"without){hint}")
-    speed = np.abs(central_velocity(data.t, data.q))
-    limit = np.asarray(guard_for(leader).max_speed, dtype=float)
-    with np.errstate(invalid="ignore"):
-        fast = speed > limit
-    if fast.any():
-        i, j = (int(v) for v in np.argwhere(fast)[0])
-        raise ValueError(f"{where}: {data.where(i + 1)}, column {names[j]!r}: at t = "
-                         f"{data.t[i]:.6g} s the joint moves at {speed[i, j]:.4g} rad/s, "
-                         f"more than the leader's velocity limit {limit[j]:.4g} rad/s (a "
-                         f"URDF's velocityLimit, else 10 rad/s){hint}")
 
 
 @dataclass(frozen=True, eq=False)

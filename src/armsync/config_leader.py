@@ -20,6 +20,7 @@ import numpy as np
 from armsync.models.base import ArmModel, Array
 from armsync.recording import FORMATS, Recording, check_limits, format_of, load
 from armsync.recording.checks import OFFSET_MAX
+from armsync.recording.hold import central_velocity
 
 #: Where the leader's joint positions come from (``[leader] source``).
 LEADER_SOURCES = ("simulated", "recorded")
@@ -51,6 +52,10 @@ def positive(value: float, name: str) -> None:
     if not (math.isfinite(value) and value > 0.0):
         raise ValueError(f"{name}: must be a finite number > 0, got {value!r}")
 
+#: A joint speed no recording of an arm without velocity limits exceeds [rad/s]: ten
+#: times the 1 rad/s of the paper's 1 m/s speed cap on its 1 m links.
+MAX_SPEED = 10.0
+
 
 def joint_limits(arm: ArmModel) -> tuple[Array, Array]:
     """``(lower, upper)`` joint limits [rad] of a model (``-inf``/``inf``: none).
@@ -68,6 +73,32 @@ def joint_limits(arm: ArmModel) -> tuple[Array, Array]:
         none = ~np.isfinite(lo) | ~np.isfinite(hi) | (hi <= lo) | (np.abs(hi) > 1e10)
         return np.where(none, -np.inf, lo), np.where(none, np.inf, hi)
     return np.full(n, -np.inf), np.full(n, np.inf)
+
+
+def velocity_limits(arm: ArmModel) -> Array:
+    """The joints' speed limits [rad/s]: a URDF's ``velocityLimit``, else :data:`MAX_SPEED`."""
+    n = arm.n
+    speed = np.full(n, MAX_SPEED)
+    model = getattr(arm, "model", None)
+    if model is not None and hasattr(model, "velocityLimit"):
+        v = np.asarray(model.velocityLimit, dtype=float)[:n]
+        if v.size == n:
+            speed = np.where(np.isfinite(v) & (v > 0), v, MAX_SPEED)
+    return speed
+
+
+#: The plausible range [rad] of a joint without limits: one turn either way of zero.
+UNLIMITED_RANGE = 2.0 * math.pi
+
+
+def joint_range(arm: ArmModel) -> tuple[Array, Array]:
+    """``(lower, upper)`` [rad]: the arm's joint limits, ``-+UNLIMITED_RANGE`` where none.
+
+    What a joint position may plausibly be: a null-space posture, a recorded sample.
+    """
+    lo, hi = joint_limits(arm)
+    return (np.where(np.isfinite(lo), lo, -UNLIMITED_RANGE),
+            np.where(np.isfinite(hi), hi, UNLIMITED_RANGE))
 
 
 @dataclass(frozen=True, eq=False)
@@ -260,3 +291,46 @@ def check_recorded(sc: Any) -> None:
         raise ValueError(f"leader.recording: {rec.data.q.shape[1]} joints, the leader model "
                          f"has {sc.leader.n}")
     rec.check(sc.leader)
+
+
+def check_plausible(rec: RecordedLeader, leader: ArmModel) -> None:
+    """Refuse a recording that the leader arm cannot have made (degrees read as radians).
+
+    A sample beyond :func:`joint_range` (the limits themselves
+    are the recording's own check; this adds one turn, 2 pi, either way for a joint without
+    limits, such as a two-link arm's) by more than ``joint_limit_tolerance``, or a joint
+    speed (:func:`armsync.recording.hold.central_velocity`) above the leader's velocity
+    limits (:func:`velocity_limits`: a URDF's ``velocityLimit``, else :data:`MAX_SPEED`).
+    Values beyond 2 pi in a recording read as radians get the ``--units deg`` hint.
+
+    Raises
+    ------
+    ValueError
+        Naming ``leader.recording``, the file, the row and the column.
+    """
+    data = rec.data
+    names = rec.joint_columns or data.names
+    lo, hi = joint_range(leader)
+    tol = float(rec.joint_limit_tolerance)
+    with np.errstate(invalid="ignore"):
+        out = (data.q < lo - tol) | (data.q > hi + tol)
+        big = rec.units == "rad" and bool(np.nanmax(np.abs(data.q)) > 2.0 * np.pi)
+    hint = ("; the values look like degrees: use --units deg (armsync teleop), units = "
+            "\"deg\" in [leader.recording]" if big else "")
+    where = f"leader.recording: {data.source}"
+    if out.any():
+        i, j = (int(v) for v in np.argwhere(out)[0])
+        raise ValueError(f"{where}: {data.where(i + 1)}, column {names[j]!r}: "
+                         f"{data.q[i, j]:.6g} rad is outside the leader's joint range "
+                         f"[{lo[j]:.4g}, {hi[j]:.4g}] (its limits; -+2 pi for a joint "
+                         f"without){hint}")
+    speed = np.abs(central_velocity(data.t, data.q))
+    limit = velocity_limits(leader)
+    with np.errstate(invalid="ignore"):
+        fast = speed > limit
+    if fast.any():
+        i, j = (int(v) for v in np.argwhere(fast)[0])
+        raise ValueError(f"{where}: {data.where(i + 1)}, column {names[j]!r}: at t = "
+                         f"{data.t[i]:.6g} s the joint moves at {speed[i, j]:.4g} rad/s, "
+                         f"more than the leader's velocity limit {limit[j]:.4g} rad/s (a "
+                         f"URDF's velocityLimit, else 10 rad/s){hint}")

@@ -22,11 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from armsync.config_leader import joint_limits
-from armsync.models.base import ArmModel, Array, coordinate_count
-
-#: The plausible range [rad] of a joint without limits: one turn either way of zero.
-UNLIMITED_RANGE = 2.0 * math.pi
+from armsync.config_leader import joint_range
+from armsync.models.base import Array, coordinate_count
 
 
 def _nonneg(value: Any, name: str) -> float:
@@ -75,16 +72,6 @@ class NullspaceSettings:
         return np.asarray(q0 if self.posture is None else self.posture, dtype=float)
 
 
-def joint_range(arm: ArmModel) -> tuple[Array, Array]:
-    """``(lower, upper)`` [rad]: the arm's joint limits, ``-+UNLIMITED_RANGE`` where none.
-
-    What a joint position may plausibly be: a null-space posture, a recorded sample.
-    """
-    lo, hi = joint_limits(arm)
-    return (np.where(np.isfinite(lo), lo, -UNLIMITED_RANGE),
-            np.where(np.isfinite(hi), hi, UNLIMITED_RANGE))
-
-
 def square(sc: Any) -> bool:
     """Whether both arms of ``sc`` have as many joints as coordinates (the paper's case)."""
     return sc.leader.n == coordinate_count(sc.leader) == sc.follower.n
@@ -114,9 +101,6 @@ def check_dimensions(sc: Any) -> None:
         raise ValueError(f"simulation.mode: arms with {sc.leader.n} and {sc.follower.n} joints "
                          f"in {m} coordinates run in mode = 'sampled' (the continuous "
                          "engine covers n = m only)")
-    if sc.simulation.backend not in ("auto", "numpy"):
-        raise ValueError(f"simulation.backend: {sc.simulation.backend!r} covers n = m arms "
-                         "only; use 'auto' or 'numpy'")
     if sc.leader.n != sc.follower.n:
         for name in ("torque_limit", "torque_rate_limit"):
             if np.atleast_1d(np.asarray(getattr(sc.actuators, name))).size != 1:

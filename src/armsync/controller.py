@@ -121,6 +121,12 @@ class SyncController:
     """
 
     def __init__(self, scenario: Scenario, backend: Backend = "auto") -> None:
+        source = scenario.follower_control.velocity_source
+        if source != "virtual-manipulator":  # the estimators run in the simulator only
+            raise ControllerInputError(
+                f"follower_control.velocity_source: SyncController implements the paper's "
+                f"virtual manipulator only, got {source!r}; the other sources run in "
+                "armsync.simulate (mode = 'sampled')")
         self.scenario = scenario
         self.backend = resolve_backend(scenario, backend)
         #: joints of the leader and of the follower, operational coordinates (n != m: issue 15)

@@ -84,6 +84,16 @@ def sigma_min(A: Array) -> float:
     return float(np.linalg.svd(A, compute_uv=False)[-1])
 
 
+def same(a: Array) -> Array:
+    """``a`` itself (the identity, where a composition may convert instead)."""
+    return a
+
+
+def as_array(a: Array) -> Array:
+    """``a`` as an array (a tuple vector is copied into one; an array is returned as is)."""
+    return np.asarray(a)
+
+
 def fresh(a: Array) -> Array:
     """A value of ``a`` that later writes to ``a`` cannot change (a copy; tuples as is)."""
     return np.array(a, dtype=float)
@@ -350,6 +360,24 @@ def _fresh(a):  # noqa: ANN001, ANN202
     if s is not None:
         return _compile(f"def impl(a):\n    return {_from_array_src('a', s)}\n")
     return lambda a: a.copy()
+
+
+@overload(same)
+def _same(a):  # noqa: ANN001, ANN202
+    return lambda a: a
+
+
+@overload(as_array)
+def _as_array(a):  # noqa: ANN001, ANN202
+    if isinstance(a, types.Array):
+        return lambda a: a
+
+    def impl(a):  # noqa: ANN001, ANN202
+        out = np.empty(len(a))
+        for i in range(len(a)):
+            out[i] = a[i]
+        return out
+    return impl
 
 
 @overload(vec2)

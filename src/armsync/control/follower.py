@@ -129,6 +129,13 @@ def with_posture(P: Any, tau: Array, J: Array, J_inv: Array, dJ: Array, M_x: Arr
     """
     if is_square(J):
         return tau
+    return nullspace_completion(P, tau, J, J_inv, dJ, M_x, C, F, q, dq, g)
+
+
+@register_jitable
+def nullspace_completion(P: Any, tau: Array, J: Array, J_inv: Array, dJ: Array, M_x: Array,
+                         C: Array, F: Array, q: Array, dq: Array, g: Array) -> Array:
+    """The redundant-follower part of :func:`with_posture` (``J`` wide; pure, compiled)."""
     v_N = sub(dq, mv(J_inv, mv(J, dq)))
     CF = add(C, F) if P["use_F"] else C
     coupling = sub(mtv(J_inv, mv(CF, v_N)), mv(M_x, mv(dJ, v_N)))

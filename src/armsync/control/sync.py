@@ -26,8 +26,8 @@ from armsync.control.follower import (
     ADAPTIVE,
     clamp_to_reach,
     follower_law,
+    nullspace_completion,
     reference_acceleration,
-    with_posture,
 )
 from armsync.control.mapping import map_reference
 from armsync.control.safety import (
@@ -39,7 +39,7 @@ from armsync.control.safety import (
     watchdog,
 )
 from armsync.control.virtual import virtual_euler, virtual_law, virtual_posture
-from armsync.linalg import add, fresh, mv, put, scale
+from armsync.linalg import add, as_array, fresh, mv, put, same, scale
 from armsync.models.base import Array, arm_regressor
 from armsync.opspace import is_square, joint_torque, opspace_from_joint
 
@@ -111,56 +111,98 @@ def store_virtual(S: Any, t: float, q_v: Array, z: Array, dq_v: Array, dz: Array
     S["started"] = True
 
 
-def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
-                       step_override: Callable[..., Any] | None = None,
-                       regressor: Callable[..., Any] = arm_regressor
-                       ) -> tuple[Callable[..., Any], Callable[..., Any], Callable[..., Any]]:
-    """``(follower_side, controller_step, command)`` for arms described by these functions.
+def make_terms(kinematics: Callable[..., Any], dynamics: Callable[..., Any]
+               ) -> Callable[..., Any]:
+    """``terms(c_m, c, q_m, q_v, q, dq) -> (x_m, x_v, J_v, x, J, dJ, M, C, F, g)``.
 
-    ``kinematics(c_m, q) -> (x, J)`` is the leader's (for ``x_m`` and the virtual
-    manipulator); ``dynamics(c, q, dq) -> (x, J, dJ, M, C, F, g)`` the follower's.
-    ``c_m``, ``c`` are whatever those functions need (a coefficient array for compiled
-    closed-form arms, a model object for the numpy path).
+    Every model quantity one controller sample reads, from the leader's
+    ``kinematics(c_m, q) -> (x, J)`` and the follower's ``dynamics(c, q, dq) -> (x, J,
+    dJ, M, C, F, g)``: the leader's coordinates at the measured ``q_m`` (only the measured
+    joint positions reach this side), its coordinates and Jacobian at the virtual
+    manipulator's ``q_v``, the follower's terms at ``(q, dq)``.
+    """
 
-    ``regressor(c, q, dq, v, a) -> (Y, known)`` is the follower's, for the adaptive law
-    (:mod:`armsync.control.adaptive`).
+    @register_jitable
+    def terms(c_m: Any, c: Any, q_m: Array, q_v: Array, q: Array, dq: Array
+              ) -> tuple[Array, ...]:
+        x_m = kinematics(c_m, q_m)[0]
+        x_v, J_v = kinematics(c_m, q_v)
+        x, J, dJ, M, C, F, g = dynamics(c, q, dq)
+        return x_m, x_v, J_v, x, J, dJ, M, C, F, g
+
+    return terms
+
+
+def make_side(terms: Callable[..., Any], regressor: Callable[..., Any] | None = arm_regressor,
+              arrays: bool = False) -> tuple[Callable[..., Any], Callable[..., Any]]:
+    """``(follower_side, controller_step)``: the follower side composed once, on ``terms``.
+
+    ``terms`` is :func:`make_terms`' form: the arm family's part (closed-form terms of
+    two-link arms, Pinocchio's through the model objects, or Pinocchio's computed before
+    a compiled call: :mod:`armsync.fast.pose`). ``regressor(c, q, dq, v, a) -> (Y,
+    known)`` is the follower's, for the adaptive law (:mod:`armsync.control.adaptive`);
+    ``None`` composes the side without it (the backend then refuses ``law = "adaptive"``).
+    ``arrays``: the torque and the copy's rate are arrays whatever the shapes (compiled
+    code whose Jacobians are arrays of any size, :mod:`armsync.fast.pose`: the square
+    and the redundant branches then give one type); otherwise they keep the type the
+    laws give (tuples for the unrolled two-link code).
 
     ``follower_side(P, c_m, c, q_m, q_v, z, q, dq, dx_m, theta)`` is :func:`sync_law`
-    with the arms' terms at this state (and, for ``law = "adaptive"``, (A1)-(A2) with the
-    estimate ``theta``) and returns ``(tau, dq_v, dz, x_m, x_v, dx_v, e_v, x, dx, e, s,
-    dtheta)``. ``controller_step(P, S, t, c_m, c, q_m, q, dq, dx_m, D)`` is one sample:
-    forward Euler of (10)-(11) and (A2) to ``t``, then ``follower_side``; the new state
-    goes into the record ``S`` and the rows :data:`DIAGNOSTICS` into ``D`` (shape
-    ``(10, n)``).
-    ``step_override`` replaces that sample by another implementation of the same form
-    (the fused 6-DOF step; Python only).
-
-    ``command(P, S, W, t, c_m, c, q_m, present, q, dq, dx_m, timeout, damping, D)`` is
-    the sample behind the safety layer of :mod:`armsync.control.safety`: the watchdog
-    record ``W`` takes the leader sample (``present`` false: none arrived), the laws run
-    on the held sample, or the safe stop does. It returns ``(code, entered)``: code
-    :data:`LAW_RAN`, :data:`SAFE_STOP` or :data:`NON_FINITE` (the torque in ``D[0]`` is
-    not finite and must not be sent); ``entered``: safe mode began at this call.
+    with the arms' terms at this state, the null-space term of a redundant leader's copy,
+    (A1)-(A2) with the estimate ``theta`` for ``law = "adaptive"``, and a redundant
+    follower's null-space completion; it returns ``(tau, dq_v, dz, x_m, x_v, dx_v, e_v,
+    x, dx, e, s, dtheta)``. ``controller_step(P, S, t, c_m, c, q_m, q, dq, dx_m, D)`` is
+    one sample: forward Euler of (10)-(11) and (A2) to ``t``, then ``follower_side``; the
+    new state goes into the record ``S`` and the rows :data:`DIAGNOSTICS` into ``D``
+    (shape ``(10, n)``).
     """
+    adaptive = regressor is not None
+
+    @register_jitable
+    def adapt(P: Any, c: Any, q: Array, dq: Array, J: Array, J_inv: Array, dJ: Array,
+              dy_v: Array, ddy_v: Array, s: Array, e: Array, theta: Array, tau: Array
+              ) -> tuple[Array, Array]:
+        if P["law"] == ADAPTIVE:  # (A1)-(A2) in place of Eq. 28
+            dq_r, ddq_r = joint_reference(J_inv, dJ, dy_v, ddy_v)
+            Y, known = regressor(c, q, dq, dq_r, ddq_r)  # type: ignore[misc]
+            return adaptive_law(P, Y, known, theta, J, J_inv, s, e)
+        return tau, scale(0.0, theta)
+
+    @register_jitable
+    def fixed(P: Any, c: Any, q: Array, dq: Array, J: Array, J_inv: Array, dJ: Array,
+              dy_v: Array, ddy_v: Array, s: Array, e: Array, theta: Array, tau: Array
+              ) -> tuple[Array, Array]:
+        return tau, scale(0.0, theta)  # the estimate stays at theta_0
+
+    law = adapt if adaptive else fixed
+
+    vec = as_array if arrays else same
+
+    @register_jitable
+    def copy_rate(P: Any, J_v: Array, dq_v: Array, q_v: Array, q_m: Array) -> Array:
+        if not is_square(J_v):  # a redundant leader: its copy stays near q_m (null space)
+            return vec(add(dq_v, virtual_posture(J_v, q_v, q_m, P["pinv_damping"],
+                                                 P["v_ns_gain"])))
+        return vec(dq_v)
+
+    @register_jitable
+    def posture(P: Any, tau: Array, J: Array, J_inv: Array, dJ: Array, M_x: Array,
+                C: Array, F: Array, q: Array, dq: Array, g: Array) -> Array:
+        if is_square(J):  # :func:`~armsync.control.follower.with_posture`
+            return vec(tau)
+        return vec(nullspace_completion(P, tau, J, J_inv, dJ, M_x, C, F, q, dq, g))
 
     @register_jitable
     def follower_side(P: Any, c_m: Any, c: Any, q_m: Array, q_v: Array, z: Array,
                       q: Array, dq: Array, dx_m: Array, theta: Array) -> tuple[Array, ...]:
-        x_m = kinematics(c_m, q_m)[0]  # only the measured joint positions reach this side
-        x_v, J_v = kinematics(c_m, q_v)
-        x, J, dJ, M, C, F, g = dynamics(c, q, dq)
+        x_m, x_v, J_v, x, J, dJ, M, C, F, g = terms(c_m, c, q_m, q_v, q, dq)
         M_x, C_x, F_x, g_x, J_inv = opspace_from_joint(M, C, F, g, J, dJ, P["dls_threshold"])
         dx = mv(J, dq)
         tau, dq_v, dz, dx_v, e_v, e, s, dy_v, ddy_v = sync_law(P, q_v, z, x_m, x_v, J_v, x,
                                                                dx, J, M_x, C_x, F_x, g_x, dx_m)
-        if not is_square(J_v):  # a redundant leader: its copy stays near q_m (null space)
-            dq_v = add(dq_v, virtual_posture(J_v, q_v, q_m, P["pinv_damping"], P["v_ns_gain"]))
-        dtheta = scale(0.0, theta)
-        if P["law"] == ADAPTIVE:  # (A1)-(A2) in place of Eq. 28
-            dq_r, ddq_r = joint_reference(J_inv, dJ, dy_v, ddy_v)
-            Y, known = regressor(c, q, dq, dq_r, ddq_r)
-            tau, dtheta = adaptive_law(P, Y, known, theta, J, J_inv, s, e)
-        tau = with_posture(P, tau, J, J_inv, dJ, M_x, C, F, q, dq, g)  # n > m: null space
+        dq_v = copy_rate(P, J_v, dq_v, q_v, q_m)  # n_m > m: the copy's null space
+        tau, dtheta = law(P, c, q, dq, J, J_inv, dJ, dy_v, ddy_v, s, e, theta, tau)
+        tau = posture(P, tau, J, J_inv, dJ, M_x, C, F, q, dq, g)  # n > m: null space
         return tau, dq_v, dz, x_m, x_v, dx_v, e_v, x, dx, e, s, dtheta
 
     @register_jitable
@@ -174,6 +216,31 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
         write_diagnostics(D, out[0], out[3], out[4], out[5], out[6], z, out[7], out[8],
                           out[9], out[10])
 
+    return follower_side, controller_step
+
+
+def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
+                       step_override: Callable[..., Any] | None = None,
+                       regressor: Callable[..., Any] = arm_regressor
+                       ) -> tuple[Callable[..., Any], Callable[..., Any], Callable[..., Any]]:
+    """``(follower_side, controller_step, command)`` for arms described by these functions.
+
+    ``kinematics(c_m, q) -> (x, J)`` is the leader's (for ``x_m`` and the virtual
+    manipulator); ``dynamics(c, q, dq) -> (x, J, dJ, M, C, F, g)`` the follower's.
+    ``c_m``, ``c`` are whatever those functions need (a coefficient array for compiled
+    closed-form arms, a model object for the numpy path). ``follower_side`` and
+    ``controller_step`` are :func:`make_side`'s on :func:`make_terms` of them.
+    ``step_override`` replaces that sample by another implementation of the same form
+    (the fused URDF step: the same composition on Pinocchio's terms; Python only).
+
+    ``command(P, S, W, t, c_m, c, q_m, present, q, dq, dx_m, timeout, damping, D)`` is
+    the sample behind the safety layer of :mod:`armsync.control.safety`: the watchdog
+    record ``W`` takes the leader sample (``present`` false: none arrived), the laws run
+    on the held sample, or the safe stop does. It returns ``(code, entered)``: code
+    :data:`LAW_RAN`, :data:`SAFE_STOP` or :data:`NON_FINITE` (the torque in ``D[0]`` is
+    not finite and must not be sent); ``entered``: safe mode began at this call.
+    """
+    follower_side, controller_step = make_side(make_terms(kinematics, dynamics), regressor)
     step = controller_step if step_override is None else step_override
     guarded = make_command(dynamics, step, never_singular)
 

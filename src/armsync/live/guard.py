@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from armsync.config_leader import MAX_SPEED, joint_limits, velocity_limits
 from armsync.models.base import Array
 
 #: Sequence numbers accepted ahead of the newest: 4096 samples, 4 s at 1 kHz (a longer
@@ -49,9 +50,6 @@ SEQ_WINDOW = 4096
 #: stall of the loop. Each costs about 5-17 us (the peer's: decoded and checked; on the
 #: loaded 2-core machine), so 32 bound a tick's reading to about 0.2-0.5 ms.
 MAX_PER_TICK = 32
-#: A leader joint's speed [rad/s] where its model states none (a URDF's velocity limits
-#: otherwise).
-MAX_SPEED = 10.0
 #: Slack of the step bound [s]: the arrival time is known to a tick, samples come in
 #: bursts, and a recording held at 1 kHz jumps once per recorded frame (33 ms at 30 fps).
 STEP_SLACK_S = 0.05
@@ -142,16 +140,9 @@ def guard_for(leader: Any, **settings: Any) -> Guard:
     ``velocityLimit`` gives ``max_speed`` where it is finite and > 0 (else
     :data:`MAX_SPEED`); the limits come from :func:`armsync.config_leader.joint_limits`.
     """
-    from armsync.config_leader import joint_limits
-
     n = leader.n
     lo, hi = joint_limits(leader)
-    speed = np.full(n, MAX_SPEED)
-    model = getattr(leader, "model", None)
-    if model is not None and hasattr(model, "velocityLimit"):
-        v = np.asarray(model.velocityLimit, dtype=float)[:n]
-        if v.size == n:
-            speed = np.where(np.isfinite(v) & (v > 0), v, MAX_SPEED)
+    speed = velocity_limits(leader)
     settings.setdefault("max_speed", speed)
     return Guard(n, lower=lo, upper=hi, **settings)
 

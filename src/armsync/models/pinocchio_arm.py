@@ -45,11 +45,12 @@ from armsync.models.base import Array
 from armsync.models.coordinates import check_joint_count, coordinate_dim, normalized, pose_rows
 from armsync.models.friction import friction_vector
 from armsync.models.pose import (
+    Rows,
+    coordinate_kinematics,
+    coordinate_singularity,
+    coordinate_terms,
+    coordinates_of,
     matrix_from_zyx,
-    pose_jacobian,
-    pose_jacobian_dot,
-    pose_of,
-    pose_terms,
     zyx_from_matrix,
 )
 from armsync.models.robots import ROBOTS, resolve_urdf, robots_dir
@@ -129,6 +130,7 @@ class PinocchioArm:
     _seed: Array = field(init=False, repr=False)
     _F_cs: tuple[Array, Array] = field(init=False, repr=False)
     _rows: tuple[int, ...] | None = field(init=False, repr=False)
+    _row_array: Rows | None = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "coordinates", normalized(self.coordinates))
@@ -162,6 +164,7 @@ class PinocchioArm:
             "_F": np.diag(dyn.per_joint(self.joint_friction, n, "joint_friction")),
             "_armature": dyn.per_joint(self.armature, n, "armature"),
             "_R_ref": matrix_from_zyx(ref), "_seed": seed, "_F_cs": F_cs, "_rows": rows,
+            "_row_array": None if rows is None else np.array(rows, dtype=np.int64),
         }
         for name, value in derived.items():
             object.__setattr__(self, name, value)
@@ -188,17 +191,12 @@ class PinocchioArm:
 
     def _coords(self, M: Any) -> Array:
         p, R = M.translation, M.rotation
-        if self.coordinates == "pose-zyx":
-            return pose_of(M.homogeneous, self._R_ref)
-        if self._rows is not None:  # rows of the pose
-            return pose_of(M.homogeneous, self._R_ref)[list(self._rows)]
+        rows = self.coordinate_rows
+        if rows is not None:  # rows of the pose
+            return coordinates_of(M.homogeneous, self._R_ref, rows)
         if self.coordinates == "planar-xy":
             return p[:2].copy()
         return np.array([p[0], p[1], math.atan2(R[1, 0], R[0, 0])])
-
-    def _angles(self, q: Array) -> Array:
-        """The ZYX angles of the whole pose at ``q``."""
-        return pose_of(self._placement(q).homogeneous, self._R_ref)[3:]
 
     def fk(self, q: Array) -> Array:
         """Operational coordinates of the frame, Eq. (5)."""
@@ -237,10 +235,8 @@ class PinocchioArm:
             return J6[:2].copy()
         if self.coordinates == "planar-xyphi":
             return J6[[0, 1, 5]].copy()
-        rows = list(self._rows or ())
-        if max(rows) < 3:  # positions only: no angles
-            return J6[rows].copy()
-        return pose_jacobian(J6, self._angles(q), self._R_ref)[rows]
+        H = self._data.oMf[self._fid].homogeneous  # computeFrameJacobian placed the frame
+        return coordinate_kinematics(H, J6, self._R_ref, self._pose_rows())[1]
 
     def jacobian_dot(self, q: Array, dq: Array) -> Array:
         """Time derivative of :meth:`jacobian` along ``dq``."""
@@ -252,12 +248,10 @@ class PinocchioArm:
             return dJ6[:2].copy()
         if self.coordinates == "planar-xyphi":
             return dJ6[[0, 1, 5]].copy()
-        rows = list(self._rows or ())
-        if max(rows) < 3:
-            return dJ6[rows].copy()
-        phi = self._angles(q)
-        J = pose_jacobian(self._geometric(q), phi, self._R_ref)
-        return pose_jacobian_dot(J, dJ6, phi, dq, self._R_ref)[rows]
+        J6 = self._geometric(q)
+        H = self._data.oMf[self._fid].homogeneous
+        return coordinate_terms(H, J6, dJ6, np.asarray(dq, dtype=float), self._R_ref,
+                                self._pose_rows())[2]
 
     # -- dynamics ---------------------------------------------------------------
     def mass_matrix(self, q: Array) -> Array:
@@ -303,12 +297,9 @@ class PinocchioArm:
         analytical one for a subset of the pose (``min(m, n)`` singular values).
         """
         J6 = self._geometric(q)
-        if self.coordinates == "pose-zyx":
-            s = float(np.linalg.svd(J6, compute_uv=False)[-1])
-            return min(s, abs(math.cos(self.fk(q)[4])))
-        if self._rows is not None:
-            s = float(np.linalg.svd(self.jacobian(q), compute_uv=False)[-1])
-            return s if max(self._rows) < 3 else min(s, abs(math.cos(self._angles(q)[1])))
+        if self.coordinate_rows is not None:  # :func:`armsync.models.pose.coordinate_singularity`
+            H = self._data.oMf[self._fid].homogeneous
+            return float(coordinate_singularity(H, J6, self._R_ref, self.coordinate_rows))
         rows = [0, 1] if self.coordinates == "planar-xy" else [0, 1, 5]
         return float(np.linalg.svd(J6[rows], compute_uv=False)[-1])
 
@@ -342,12 +333,14 @@ class PinocchioArm:
         return H, J6, dJ6, M, C, g
 
     def terms(self, q: Array, dq: Array) -> tuple[Array, ...]:
-        """``(x, J, dJ, M, C, F, g)`` in one Pinocchio pass (pose coordinates), else per term."""
-        if self.coordinates != "pose-zyx":
+        """``(x, J, dJ, M, C, F, g)`` in one Pinocchio pass (rows of the pose), else per term."""
+        rows = self.coordinate_rows
+        if rows is None:
             return (self.fk(q), self.jacobian(q), self.jacobian_dot(q, dq), self.mass_matrix(q),
                     self.coriolis_matrix(q, dq), self.friction_matrix(q), self.gravity(q))
         H, J6, dJ6, M, C, g = self.raw_terms(q, dq)
-        x, J, dJ = pose_terms(np.asarray(H), np.asarray(J6), np.asarray(dJ6), dq, self._R_ref)
+        x, J, dJ = coordinate_terms(np.asarray(H), np.asarray(J6), np.asarray(dJ6),
+                                    np.asarray(dq, dtype=float), self._R_ref, rows)
         M = np.array(M)
         M[np.diag_indices_from(M)] += self._armature
         return x, J, dJ, M, np.array(C), self._F, np.array(g)
@@ -361,6 +354,16 @@ class PinocchioArm:
     def reference_rotation(self) -> Array:
         """``R_ref`` of the pose coordinates."""
         return self._R_ref
+
+    def _pose_rows(self) -> Rows:
+        rows = self._row_array
+        assert rows is not None  # the planar choices were handled before
+        return rows
+
+    @property
+    def coordinate_rows(self) -> Rows | None:
+        """The rows of the pose the coordinates are (an int array), ``None`` for planar."""
+        return self._row_array
 
     # -- inverse kinematics ------------------------------------------------------
     def inverse_kinematics(self, x: Array, q0: Array | None = None) -> Array:  # noqa: D417

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import numpy.typing as npt
 from numba.extending import register_jitable
 
 from armsync.models.base import Array
@@ -103,3 +104,74 @@ def pose_terms(H: Array, J6: Array, dJ6: Array, dq: Array, R_ref: Array
     x = pose_of(H, R_ref)
     J = pose_jacobian(J6, x[3:], R_ref)
     return x, J, pose_jacobian_dot(J, dJ6, x[3:], dq, R_ref)
+
+
+# -- operational coordinates that are rows of the pose (issue 15's choices) ---------------
+#: The pose rows of a coordinate choice, as the compiled functions take them.
+Rows = npt.NDArray[np.int64]
+
+# ``rows`` is an int array of the pose rows an arm is controlled in (increasing, distinct;
+# :func:`armsync.models.coordinates.pose_rows`). Positions only (every row < 3) need no
+# angle: ``x``, ``J``, ``dJ`` are then rows of the frame's position and of ``J6``, ``dJ6``
+# themselves, so no Euler-angle rate matrix is formed (and none can be singular).
+
+
+@register_jitable
+def angles_used(rows: Rows) -> bool:
+    """Whether a choice of pose rows holds an angle (a row of 3 or more)."""
+    return rows[-1] >= 3
+
+
+@register_jitable
+def coordinates_of(H: Array, R_ref: Array, rows: Rows) -> Array:
+    """The coordinates ``x`` (rows of :func:`pose_of`) of the placement ``H``."""
+    if not angles_used(rows):
+        x = np.empty(len(rows))
+        for i in range(len(rows)):
+            x[i] = H[rows[i], 3]
+        return x
+    return pose_of(H, R_ref)[rows]
+
+
+@register_jitable
+def coordinate_kinematics(H: Array, J6: Array, R_ref: Array, rows: Rows
+                          ) -> tuple[Array, Array]:
+    """``(x, J)``: the coordinates and their analytical Jacobian (rows of the pose's)."""
+    if not angles_used(rows):
+        return coordinates_of(H, R_ref, rows), np.ascontiguousarray(J6[rows])
+    x = pose_of(H, R_ref)
+    return x[rows], np.ascontiguousarray(pose_jacobian(J6, x[3:], R_ref)[rows])
+
+
+@register_jitable
+def coordinate_terms(H: Array, J6: Array, dJ6: Array, dq: Array, R_ref: Array, rows: Rows
+                     ) -> tuple[Array, Array, Array]:
+    """``(x, J, dJ)`` of the coordinates from Pinocchio's frame quantities."""
+    if not angles_used(rows):
+        return (coordinates_of(H, R_ref, rows), np.ascontiguousarray(J6[rows]),
+                np.ascontiguousarray(dJ6[rows]))
+    x, J, dJ = pose_terms(H, J6, dJ6, dq, R_ref)
+    return x[rows], np.ascontiguousarray(J[rows]), np.ascontiguousarray(dJ[rows])
+
+
+@register_jitable
+def smallest_singular_value(A: Array) -> float:
+    """``sigma_min`` of ``A`` (``min(rows, columns)`` singular values)."""
+    return np.linalg.svd(np.ascontiguousarray(A))[1][-1]  # numba: no compute_uv
+
+
+@register_jitable
+def coordinate_singularity(H: Array, J6: Array, R_ref: Array, rows: Rows) -> float:
+    """The singularity measure of an arm in these coordinates.
+
+    The whole pose: ``min(sigma_min(J6), |cos beta|)`` (the geometric Jacobian, and the
+    pitch ``beta`` where the ZYX angles are singular); a subset: ``sigma_min`` of the
+    rows of the analytical Jacobian, with ``|cos beta|`` if an angle is among them.
+    """
+    if len(rows) == 6:
+        return min(smallest_singular_value(J6), abs(math.cos(pose_of(H, R_ref)[4])))
+    x, J = coordinate_kinematics(H, J6, R_ref, rows)
+    s = smallest_singular_value(J)
+    if not angles_used(rows):
+        return s
+    return min(s, abs(math.cos(pose_of(H, R_ref)[4])))
