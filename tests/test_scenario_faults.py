@@ -148,6 +148,8 @@ def test_a_gap_in_the_stamps_is_reported_and_gives_safe_mode(
     assert events["leader-gap"]["t_s"] == pytest.approx(0.5)
     assert events["leader-gap"]["duration_s"] == pytest.approx(0.5)
     assert 0.5 < events["safe-mode"]["t_s"] <= 0.5 + timeout + 1e-3  # the next tick
+    after = printed.split("teleop-paper-to-paper:")[1]  # the summary names both (not plain ok)
+    assert "WARNING: leader-gap at t = 0.5 s" in after and "WARNING: safe-mode at t = " in after
 
 
 # -- item 27: the mapping's shapes, the printed offset -------------------------------------

@@ -71,6 +71,11 @@ def _summary(metrics: dict[str, Any], out: Path, mode: str, files: list[str]) ->
                      f"{link['packets_sent']} packets lost "
                      f"({100 * link['loss_fraction']:.3g} %), {link['packets_stale']} "
                      "arrived out of order")
+    for event in (metrics.get("hardware") or {}).get("events", []):  # safe mode: not plain ok
+        why = event.get("reason") or (f"no leader sample for {event['duration_s']:.3g} s"
+                                      if "duration_s" in event else "")
+        lines.append(f"  WARNING: {event['event']} at t = {event['t_s']:.4g} s"
+                     + (f": {why}" if why else ""))
     for arm, joints in metrics["torque_rating_exceeded"].items():
         for j in joints:
             lines.append(f"  WARNING: {arm} joint {j['joint']} exceeds its torque rating "
