@@ -101,6 +101,10 @@ def check_dimensions(sc: Any) -> None:
         raise ValueError(f"simulation.mode: arms with {sc.leader.n} and {sc.follower.n} joints "
                          f"in {m} coordinates run in mode = 'sampled' (the continuous "
                          "engine covers n = m only)")
+    if sc.simulation.backend == "numba":
+        raise ValueError("simulation.backend: 'numba' covers two-link arms; arms with "
+                         f"{sc.leader.n} and {sc.follower.n} joints in {m} coordinates run "
+                         "'fused' (or 'numpy'; 'auto' chooses)")
     if sc.leader.n != sc.follower.n:
         for name in ("torque_limit", "torque_rate_limit"):
             if np.atleast_1d(np.asarray(getattr(sc.actuators, name))).size != 1:
