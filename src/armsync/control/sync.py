@@ -28,6 +28,7 @@ from armsync.control.follower import (
     follower_law,
     nullspace_completion,
     reference_acceleration,
+    with_posture,
 )
 from armsync.control.mapping import map_reference
 from armsync.control.safety import (
@@ -66,12 +67,50 @@ def sync_law(P: Any, q_v: Array, z: Array, x_m: Array, x_v: Array, J_v: Array, x
     L1, L2 = P["L1"], P["L2"]
     dq_v, dz, dx_v, e_v = virtual_law(x_v, J_v, x_m, z, L1, L2, P["dls_threshold"],
                                       P["pinv_damping"])
-    y_v, dy_v0, a_ref = map_reference(P, x_v, dx_v, reference_acceleration(
-        e_v, z, dx_v, dx_m, L1, L2, P["ref_law"]))  # into the follower's space ([mapping])
-    x_t, dx_t = clamp_to_reach(y_v, dy_v0, P["r_lo"], P["r_hi"])  # safety option, off = as is
-    tau_x, e, _, s, dy_v, ddy_v = follower_law(x, dx, M_x, C_x, F_x, g_x, x_t, dx_t, a_ref,
-                                               P["Lambda"], P["K_p"], P["K_d"], P["use_F"])
-    return joint_torque(J, tau_x), dq_v, dz, dx_v, e_v, e, s, dy_v, ddy_v
+    a_ref = reference_acceleration(e_v, z, dx_v, dx_m, L1, L2, P["ref_law"])
+    tau, e, s, dy_v, ddy_v = reference_law(P, x_v, dx_v, a_ref, x, dx, J, M_x, C_x, F_x, g_x)
+    return tau, dq_v, dz, dx_v, e_v, e, s, dy_v, ddy_v
+
+
+@register_jitable
+def reference_law(P: Any, x_ref: Array, v_ref: Array, a_ref: Array, x: Array, dx: Array,
+                  J: Array, M_x: Array, C_x: Array, F_x: Array, g_x: Array
+                  ) -> tuple[Array, Array, Array, Array, Array]:
+    """The follower law (21)-(28) on a reference in the leader's space (pure, compiled).
+
+    ``(x_ref, v_ref, a_ref)``: the virtual manipulator's (:func:`sync_law`) or another
+    velocity source's (:mod:`armsync.control.estimators`). It is mapped into the
+    follower's space (``[mapping]``), clamped to the follower's reach (a safety option;
+    off, it is as is), and followed; returns ``(tau, e, s, dy, ddy)``: the joint torque of
+    (28) (before a redundant follower's null-space completion) and the reference of
+    (22)-(24).
+    """
+    y, dy0, a = map_reference(P, x_ref, v_ref, a_ref)  # into the follower's space
+    x_t, dx_t = clamp_to_reach(y, dy0, P["r_lo"], P["r_hi"])  # safety option, off = as is
+    tau_x, e, _, s, dy, ddy = follower_law(x, dx, M_x, C_x, F_x, g_x, x_t, dx_t, a,
+                                           P["Lambda"], P["K_p"], P["K_d"], P["use_F"])
+    return joint_torque(J, tau_x), e, s, dy, ddy
+
+
+def make_reference_side(dynamics: Callable[..., Any]) -> Callable[..., Any]:
+    """``reference_side(P, c, q, dq, x_ref, v_ref, a_ref) -> (tau, e, s)``.
+
+    The follower side on another velocity source's reference: the follower's terms, the
+    operational-space transform, :func:`reference_law` and a redundant follower's
+    null-space completion, as :func:`make_side` composes them for the virtual
+    manipulator.
+    """
+
+    @register_jitable
+    def reference_side(P: Any, c: Any, q: Array, dq: Array, x_ref: Array, v_ref: Array,
+                       a_ref: Array) -> tuple[Array, Array, Array]:
+        x, J, dJ, M, C, F, g = dynamics(c, q, dq)
+        M_x, C_x, F_x, g_x, J_inv = opspace_from_joint(M, C, F, g, J, dJ, P["dls_threshold"])
+        tau, e, s, _, _ = reference_law(P, x_ref, v_ref, a_ref, x, mv(J, dq), J, M_x, C_x,
+                                        F_x, g_x)
+        return with_posture(P, tau, J, J_inv, dJ, M_x, C, F, q, dq, g), e, s
+
+    return reference_side
 
 
 @register_jitable

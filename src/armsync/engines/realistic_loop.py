@@ -33,18 +33,15 @@ from numba.extending import register_jitable
 
 from armsync.control.actuators import actuate
 from armsync.control.estimators import estimator_update
-from armsync.control.follower import follower_law, with_posture
-from armsync.control.mapping import map_reference
 from armsync.control.rn_observer import RODRIGUEZ_NIJMEIJER, make_rn_reference
 from armsync.control.safety import all_finite
 from armsync.control.sensors import sensor_read, sensor_sample
-from armsync.control.sync import NON_FINITE
+from armsync.control.sync import NON_FINITE, make_reference_side
 from armsync.engines.link import link_step
 from armsync.engines.loop import Loop
 from armsync.engines.state import check_block, write_signals
 from armsync.linalg import mv, put, singular_values, sub
 from armsync.models.base import Array
-from armsync.opspace import joint_torque, opspace_from_joint
 
 #: Failure code of a tick whose follower torque is not finite (codes 1-3: check_block).
 NON_FINITE_COMMAND = 4
@@ -77,23 +74,7 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
     leader_command, command, plant_rk4 = loop.leader_command, loop.command, loop.plant_rk4
     desired = loop.desired
     rn_reference = make_rn_reference(dynamics)
-
-    @register_jitable
-    def reference_side(PF: Any, c: Any, q: Array, dq: Array, x_ref: Array, v_ref: Array,
-                       a_ref: Array) -> tuple[Array, Array, Array]:
-        """The follower law (21)-(28) on another source's reference: ``(tau, e, s)``.
-
-        The reference is mapped into the follower's space first ([mapping]), as the
-        virtual manipulator's is in :func:`armsync.control.sync.sync_law`; a redundant
-        follower adds its null-space posture as there.
-        """
-        x, J, dJ, M, C, F, g = dynamics(c, q, dq)
-        M_x, C_x, F_x, g_x, J_inv = opspace_from_joint(M, C, F, g, J, dJ, PF["dls_threshold"])
-        y, dy, ddy = map_reference(PF, x_ref, v_ref, a_ref)
-        tau_x, e, _, s, _, _ = follower_law(x, mv(J, dq), M_x, C_x, F_x, g_x, y, dy, ddy,
-                                            PF["Lambda"], PF["K_p"], PF["K_d"], PF["use_F"])
-        return with_posture(PF, joint_torque(J, tau_x), J, J_inv, dJ, M_x, C, F, q, dq,
-                            g), e, s
+    reference_side = make_reference_side(dynamics)
 
     @register_jitable
     def tick(k: int, times: Array, rng: Any, PL: Any, PF: Any, RS: Any, S: Any, W: Any,
