@@ -219,5 +219,6 @@ def test_another_velocity_source_is_refused_not_ignored() -> None:
     """SyncController runs the virtual manipulator only: it says so (issue 24)."""
     sc = armsync.load_scenario("paper")
     fc = dataclasses.replace(sc.follower_control, velocity_source="high-gain-observer")
+    sim = dataclasses.replace(sc.simulation, mode="sampled")
     with pytest.raises(ControllerInputError, match="velocity_source: SyncController"):
-        SyncController(dataclasses.replace(sc, follower_control=fc))
+        SyncController(dataclasses.replace(sc, follower_control=fc, simulation=sim))

@@ -281,6 +281,9 @@ def main(argv: list[str] | None = None) -> int:
     started = time.time()
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminate)  # a clean stop, as for Ctrl-C
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            signal.signal(signal.SIGINT, _interrupt)
+        signal.signal(signal.SIGALRM, _again)
     try:
         status = _claimed_dispatch(args, argv, started)
     except InputError as exc:
@@ -310,8 +313,37 @@ class _Terminated(KeyboardInterrupt):
     """SIGTERM, raised in the main thread so that every ``finally`` runs."""
 
 
-def _terminate(signum: int, frame: object) -> None:
-    raise _Terminated
+#: Delay before a signal that arrived inside the import machinery is raised again [s].
+_RETRY_S = 0.02
+_pending: list[type[KeyboardInterrupt]] = []
+
+
+def _raise(exc: type[KeyboardInterrupt], frame: Any) -> None:
+    """Raise ``exc`` here, unless ``frame`` is the import machinery's own code.
+
+    An exception raised there (in a callback of an import lock) is printed as "Exception
+    ignored" and lost, and the command would run on: it is raised again a moment later
+    (SIGALRM), outside it.
+    """
+    if frame is not None and frame.f_code.co_filename.startswith("<frozen importlib"):
+        _pending.append(exc)
+        signal.setitimer(signal.ITIMER_REAL, _RETRY_S)
+        return
+    _pending.clear()
+    raise exc
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    _raise(KeyboardInterrupt, frame)
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    _raise(_Terminated, frame)
+
+
+def _again(signum: int, frame: Any) -> None:
+    if _pending:
+        _raise(_pending[-1], frame)
 
 
 def _claimed_dispatch(args: argparse.Namespace, argv: list[str], started: float) -> int:
