@@ -84,7 +84,7 @@ def _vector(name: str, value: Any, n: int, finite: bool = False) -> Array:
         raw = np.asarray(value)
         if raw.dtype.kind not in "iufO":  # complex (its imaginary part), bool, text
             raise TypeError
-        arr = np.asarray(raw, dtype=float)
+        arr = np.ascontiguousarray(raw, dtype=float)  # one type for the compiled call
     except (TypeError, ValueError, OverflowError):
         raise ControllerInputError(f"{name}: expected {n} numbers (real), got {value!r}"
                                    ) from None
@@ -150,6 +150,8 @@ class SyncController:
         self._c_m: Any = lead
         self._c: Any = fol
         self._singular_fn: Any = _on_elements(numpy_singular, 1)
+        #: the compiled entry point of ``command`` for its argument types (two-link arms)
+        self._bound: Any = None
         if self.backend == "numba":
             from armsync.fast import planar2
 
@@ -259,11 +261,15 @@ class SyncController:
         v = self._zero_x if dx_m is None else _vector("dx_m", dx_m, self.m)
         safety = self.scenario.safety
         self._saved[:] = self._blob  # what a refused call goes back to
-        try:
-            code, entered = self._command_fn(
-                self.params, self.state, self.watch, t, self._c_m, self._c, qm,
+        args = (self.params, self.state, self.watch, t, self._c_m, self._c, qm,
                 q_m is not None, q, dq, v, safety.leader_timeout_s, safety.stop_damping,
                 self._threshold, self._D)
+        if self._bound is None and self.backend == "numba":  # skip numba's dispatch
+            from armsync.fast.planar2 import bound_entry
+
+            self._bound = bound_entry(self._command_fn, *args)
+        try:
+            code, entered = (self._bound or self._command_fn)(*args)
         except (ValueError, OverflowError, ZeroDivisionError):
             # the numpy path's math functions refuse inf where compiled code gives NaN
             if np.all(np.isfinite(q)) and np.all(np.isfinite(dq)):

@@ -19,6 +19,7 @@ The bundles, computed before the compiled call (:func:`leader_bundle`,
 
 from __future__ import annotations
 
+import weakref
 from typing import Any
 
 import numba
@@ -119,6 +120,23 @@ def _reason(c_m, c, threshold):  # noqa: ANN001, ANN202
     return bundle_reason(c_m, c, threshold)
 
 
+#: The compiled entry points bound per pair of arms (follower -> leader -> name -> entry):
+#: a pair's bundles have one type, so numba's typing of every argument at every call (a
+#: tuple of ten arrays: tens of microseconds) is done once.
+_BOUND: weakref.WeakKeyDictionary[Any, Any] = weakref.WeakKeyDictionary()
+
+
+def _bound(name: str, dispatcher: Any, lead: Any, fol: Any, args: tuple[Any, ...]) -> Any:
+    """The entry point of ``dispatcher`` for ``args`` of this pair of arms."""
+    from armsync.fast.planar2 import bound_entry
+
+    per_leader = _BOUND.setdefault(fol, weakref.WeakKeyDictionary())
+    entries = per_leader.setdefault(lead, {})
+    if name not in entries:
+        entries[name] = bound_entry(dispatcher, *args)
+    return entries[name]
+
+
 def leader_bundle(lead: Any, q_m: Array, q_v: Array) -> tuple[Array, ...]:
     """``c_m``: the leader's placement at ``q_m``, its placement and Jacobian at ``q_v``."""
     H_m = np.asarray(lead.raw_placement(q_m))
@@ -157,9 +175,9 @@ def controller_step(P: Any, s: Any, t: float, lead: Any, fol: Any, q_m: Array, q
     """
     q_v = np.empty(lead.n)
     virtual_position(s, t, q_v)
-    step: Any = terms_step
-    step(P, s, t, leader_bundle(lead, q_m, q_v), follower_bundle(fol, q, dq), q_m, q, dq,
-         dx_m, D)
+    args = (P, s, t, leader_bundle(lead, q_m, q_v), follower_bundle(fol, q, dq), q_m, q, dq,
+            dx_m, D)
+    _bound("terms_step", terms_step, lead, fol, args)(*args)
 
 
 def command(P: Any, S: Any, W: Any, t: float, lead: Any, fol: Any, q_m: Array, present: bool,
@@ -176,9 +194,9 @@ def command(P: Any, S: Any, W: Any, t: float, lead: Any, fol: Any, q_m: Array, p
     run, entered = command_begin(S, W, t, q_m, present, q, timeout, q_v)
     if run:
         q_held = W[0]["last_qm"]
-        end: Any = command_end
-        code = end(P, S, W, t, threshold, leader_bundle(lead, q_held, q_v),
-                   follower_bundle(fol, q, dq), q_held, q, dq, dx_m, D)
+        args = (P, S, W, t, threshold, leader_bundle(lead, q_held, q_v),
+                follower_bundle(fol, q, dq), q_held, q, dq, dx_m, D)
+        code = _bound("command_end", command_end, lead, fol, args)(*args)
         if code != SAFE_STOP:
             return code, entered
         entered = True  # a singular configuration: safe mode begins here
