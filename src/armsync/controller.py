@@ -48,6 +48,7 @@ from armsync.control.sync import (
     make_singularity_check,
 )
 from armsync.errors import InputError
+from armsync.fast.bound import bound_entry
 from armsync.models.base import (
     Array,
     arm_dynamics,
@@ -265,8 +266,6 @@ class SyncController:
                 q_m is not None, q, dq, v, safety.leader_timeout_s, safety.stop_damping,
                 self._threshold, self._D)
         if self._bound is None and self.backend == "numba":  # skip numba's dispatch
-            from armsync.fast.planar2 import bound_entry
-
             self._bound = bound_entry(self._command_fn, *args)
         try:
             code, entered = (self._bound or self._command_fn)(*args)

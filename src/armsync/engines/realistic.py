@@ -53,6 +53,7 @@ from armsync.engines.state import (
     state_sizes,
 )
 from armsync.errors import Interrupted
+from armsync.fast.bound import bound_entry
 from armsync.models.base import Array
 from armsync.progress import Ticker
 from armsync.result import SIGNALS, Failure, row_width, signal_width
@@ -282,7 +283,7 @@ def _engine_driven(sc: Scenario, grid: Array, rng: Any, R: dict[str, Any],
     D = np.zeros((10, n))
     args = (grid, rng, *recs, c_m, c, *views, q_m0, q0, nan_times, gaps, R["rec"], R["arrived"],
             R["LB"], R["LD"], D, rows, cond)
-    period = planar2.bound_entry(planar2.realistic_engine_period, 0, *args)
+    period = bound_entry(planar2.realistic_engine_period, 0, *args)
     step, mf = mujoco.mj_step, pf.model
     mm = pm.model if isinstance(pm, MujocoPlant) else None
     for k in range(grid.size):

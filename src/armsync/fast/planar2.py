@@ -10,8 +10,6 @@ know them, ``c_pm``, ``c_p`` as the plants have them.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numba
 
 from armsync.control.sync import make_command, make_singularity_check
@@ -130,19 +128,3 @@ def realistic_engine_period(k, times, rng, PL, PF, RS, S, W, ES, LS, SS, Em, Ef,
                           Em[0], Ef[0], Bm, Bf, Am[0], Af[0], c_m, c, qpos_m, qvel_m, qpos, qvel,
                           warn_m, warn0_m, warn, warn0, ctrl_m, ctrl, q_m0, q0, nan_times,
                           gaps, rec, arrived, LB, LD, D, rows, cond)
-
-
-def bound_entry(dispatcher: Any, *args: Any) -> Any:
-    """The compiled entry point of ``dispatcher`` for these arguments, without dispatch.
-
-    Calling ``dispatcher(*args)`` types every argument at every call (several
-    microseconds for a random generator); a loop that passes the same objects each time
-    calls the entry point of their signature directly. The arguments' types must not
-    change between calls.
-    """
-    from numba import typeof
-
-    sig = tuple(typeof(a) for a in args)
-    if sig not in dispatcher.overloads:
-        dispatcher.compile(sig)
-    return dispatcher.overloads[sig].entry_point

@@ -35,6 +35,7 @@ from armsync.control.safety import (
     watchdog,
 )
 from armsync.control.sync import LAW_RAN, NON_FINITE, SAFE_STOP, advance_virtual, make_side
+from armsync.fast.bound import bound_entry
 from armsync.linalg import put
 from armsync.models.base import Array
 from armsync.models.pose import (
@@ -128,8 +129,6 @@ _BOUND: weakref.WeakKeyDictionary[Any, Any] = weakref.WeakKeyDictionary()
 
 def _bound(name: str, dispatcher: Any, lead: Any, fol: Any, args: tuple[Any, ...]) -> Any:
     """The entry point of ``dispatcher`` for ``args`` of this pair of arms."""
-    from armsync.fast.planar2 import bound_entry
-
     per_leader = _BOUND.setdefault(fol, weakref.WeakKeyDictionary())
     entries = per_leader.setdefault(lead, {})
     if name not in entries:
