@@ -125,10 +125,11 @@ def test_wrong_shapes_are_refused_naming_the_argument(paper: armsync.Scenario, b
     assert ctrl.steps == 0
 
 
-def test_the_fused_urdf_controller_keeps_the_same_promises() -> None:
+@pytest.mark.parametrize("kind", ["numba", "fused"])
+def test_the_urdf_controller_keeps_the_same_promises(kind: str) -> None:
     sc = armsync.load_scenario("ur5-to-ur10")
-    ctrl = SyncController(sc)
-    assert ctrl.backend == "fused"
+    ctrl = SyncController(sc, kind)  # type: ignore[arg-type]
+    assert ctrl.backend == kind
     q_m = sc.leader.inverse_kinematics(np.asarray(sc.initial.x_m))
     q = sc.follower.inverse_kinematics(np.asarray(sc.initial.x))
     dq = np.zeros(6)

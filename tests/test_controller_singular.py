@@ -18,6 +18,7 @@ import pytest
 
 import armsync
 from armsync.controller import ControllerInputError, NonFiniteCommand, SyncController
+from armsync.errors import InputError
 from armsync.models.pose import coordinate_singularity
 
 Q_M, Q, DQ = np.array([-0.92, 2.40]), np.array([-0.49, 2.54]), np.array([0.1, -0.2])
@@ -216,9 +217,27 @@ def test_reset_refuses_bad_virtual_states_naming_them(paper: armsync.Scenario,
 
 
 def test_another_velocity_source_is_refused_not_ignored() -> None:
-    """SyncController runs the virtual manipulator only: it says so (issue 24)."""
+    """Another velocity source runs, or is refused naming the field: never ignored (issue 24).
+
+    The estimators run (tests/test_controller_sources.py); the oracle only with the true
+    leader velocity (``step`` refuses it); Rodriguez-Nijmeijer needs the leader's commanded
+    torque, which the controller does not have.
+    """
     sc = armsync.load_scenario("paper")
-    fc = dataclasses.replace(sc.follower_control, velocity_source="high-gain-observer")
     sim = dataclasses.replace(sc.simulation, mode="sampled")
-    with pytest.raises(ControllerInputError, match="velocity_source: SyncController"):
-        SyncController(dataclasses.replace(sc, follower_control=fc, simulation=sim))
+
+    def with_source(source: str) -> armsync.Scenario:
+        fc = dataclasses.replace(sc.follower_control, velocity_source=source)
+        return dataclasses.replace(sc, follower_control=fc, simulation=sim)
+
+    with pytest.raises(ControllerInputError,
+                       match="^follower_control.velocity_source: 'rodriguez-nijmeijer'"):
+        SyncController(with_source("rodriguez-nijmeijer"))
+    with pytest.raises(InputError, match="^follower_control.velocity_source: 'oracle'"):
+        SyncController(with_source("oracle")).step(0.0, Q_M, Q, DQ)
+    virtual = SyncController(sc).step(0.0, Q_M, Q, DQ)
+    for source in ("finite-difference", "dirty-derivative", "high-gain-observer"):
+        ctrl = SyncController(with_source(source))
+        assert ctrl.source == source and ctrl.estimator is not None
+        tau = ctrl.step(0.0, Q_M, Q, DQ)
+        assert np.all(np.isfinite(tau)) and not np.array_equal(tau, virtual)

@@ -78,8 +78,8 @@ def test_controller_reset_and_oracle_refusal(paper: Scenario) -> None:
         paper.follower_control, law="oracle-ff"))
     with pytest.raises(ValueError, match="oracle-ff"):
         SyncController(oracle).step(0.0, np.zeros(2), np.zeros(2), np.zeros(2))
-    with pytest.raises(ValueError, match="backend"):
-        SyncController(armsync.load_scenario("ur5-to-ur10"), "numba")
+    with pytest.raises(ValueError, match="backend: 'fused' covers URDF arms"):
+        SyncController(paper, "fused")
 
 
 def test_fused_6dof_controller_equals_numpy() -> None:
@@ -88,7 +88,7 @@ def test_fused_6dof_controller_equals_numpy() -> None:
     a = backend(sc, "numpy", mode="sampled", t_end=1.0)
     b = backend(sc, "fused", mode="sampled", t_end=1.0)
     assert_same(a, b, SAME_RTOL)
-    assert SyncController(sc).backend == "fused"
+    assert SyncController(sc).backend == "numba"  # compiled end to end; fused by name
     for law in ("virtual-ff", "oracle-ff"):
         s2 = dataclasses.replace(sc, follower_control=dataclasses.replace(
             sc.follower_control, law=law, friction_model="zero"))

@@ -19,8 +19,8 @@ import pytest
 
 import armsync
 from armsync.config import Scenario
-from armsync.config_redundancy import square
 from armsync.engines.state import STATE_BLOCKS, write_signals
+from armsync.models.planar2 import Planar2
 from armsync.result import SIGNALS, Result
 from tests.conftest import with_sim
 
@@ -171,13 +171,13 @@ def test_compiled_and_numpy_paths_agree_on_every_builtin_scenario(name: str) -> 
     """Sampled runs (every realistic one as it is) to round-off; continuous: the same RHS."""
     sc = armsync.load_scenario(name)
     slow, fast = _backends(sc)
-    assert fast != "numpy", f"{name} has no compiled path"  # n != m arms too (fused)
-    if not square(sc):
-        assert fast == "fused"
+    assert fast == "numba", f"{name} is not compiled end to end"  # n != m arms too
     mode = sc.simulation.mode
     sampled = with_sim(sc, mode="sampled", t_end=T_COMPARE)
-    assert_same(armsync.simulate(with_sim(sampled, backend=slow)),
-                armsync.simulate(with_sim(sampled, backend=fast)), SAME_RTOL)
+    ref = armsync.simulate(with_sim(sampled, backend=slow))
+    assert_same(ref, armsync.simulate(with_sim(sampled, backend=fast)), SAME_RTOL)
+    if not isinstance(sc.follower, Planar2):  # the Pinocchio-checked twin of the URDF loop
+        assert_same(ref, armsync.simulate(with_sim(sampled, backend="fused")), SAME_RTOL)
     if mode == "continuous" and fast == "numba":
         from armsync.engines.continuous import _kernels
         from armsync.engines.params import loop_args

@@ -146,8 +146,6 @@ def test_the_task_space_closed_loop_of_a_redundant_follower_is_the_papers(
     ('[follower_control]\nlaw = "adaptive"\n[simulation]\nmode = "sampled"\n',
      "follower_control.law: 'adaptive' covers followers"),
     ('[safety]\ndls_threshold = 0.01\n', "safety.dls_threshold"),
-    ('[simulation]\nmode = "continuous"\n', "simulation.mode: arms with 6 and 7 joints"),
-    ('[simulation]\nbackend = "numba"\n', "simulation.backend: 'numba' covers two-link arms"),
     ('[follower]\ncoordinates = "position"\n', "follower.coordinates: 3 operational"),
     ('[follower_control.nullspace]\nposture = [0.0, 0.1]\n',
      "follower_control.nullspace.posture: expected 7"),

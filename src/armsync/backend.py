@@ -22,26 +22,43 @@ def _pose_pair(sc: Scenario) -> bool:
         for a in arms)
 
 
+def compiled_reason(sc: Scenario) -> str:
+    """Why the whole loop of ``sc`` cannot be compiled ("" when it can).
+
+    Two-link arms always can; URDF arms in rows of the pose can when every joint is
+    revolute or prismatic (:func:`armsync.models.chain.chain_of`), any law.
+    """
+    from armsync.models.planar2 import Planar2
+    from armsync.models.urdf_terms import has_arrays
+
+    arms = (sc.leader, sc.controller_follower, sc.follower)
+    if all(isinstance(a, Planar2) for a in arms):
+        return ""
+    for a in arms:
+        reason = has_arrays(a)
+        if reason:
+            return reason
+    return ""
+
+
 def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused", "numpy"]:
     """The implementation a scenario gets (the only place a backend is chosen).
 
-    ``"auto"``: ``"numba"`` (everything compiled) for two-link scenarios, ``"fused"``
-    (fewest Pinocchio calls + one compiled call for the laws) for URDF pairs in rows of
-    the pose (``pose-zyx``, ``position``, ``position-yaw``, component lists; any ``n >= m``,
-    redundant arms included) with a law other than the adaptive one, ``"numpy"``
-    otherwise (numba is a core dependency). Every backend runs the same
-    functions of :mod:`armsync.control`, compiled or not.
+    ``"auto"``: ``"numba"`` (everything compiled) for two-link arms and for URDF arms in
+    rows of the pose (``pose-zyx``, ``position``, ``position-yaw``, component lists; any
+    ``n >= m``; :func:`compiled_reason`),
+    ``"numpy"`` otherwise (numba is a core dependency). ``"fused"`` (the fewest Pinocchio
+    calls + one compiled call for the laws) is chosen only by name. Every backend runs the
+    same functions of :mod:`armsync.control`, compiled or not.
     """
-    from armsync.models.planar2 import Planar2
-
-    two_link = isinstance(sc.leader, Planar2) and isinstance(sc.follower, Planar2)
-    if backend == "numba" and not two_link:
-        raise InputError("simulation.backend: 'numba' covers two-link (Planar2) arms only")
+    if backend == "numba":
+        reason = compiled_reason(sc)
+        if reason:
+            raise InputError(f"simulation.backend: 'numba' cannot compile this scenario: "
+                             f"{reason}")
     if backend == "fused" and not _pose_pair(sc):
         raise InputError("simulation.backend: 'fused' covers URDF arms in rows of the pose "
                          "(not planar coordinates) and laws other than 'adaptive'")
-    if backend == "numpy":
-        return "numpy"
-    if two_link:
-        return "numba"
-    return "fused" if _pose_pair(sc) else "numpy"
+    if backend in ("numpy", "fused", "numba"):
+        return backend
+    return "numpy" if compiled_reason(sc) else "numba"

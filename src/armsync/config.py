@@ -228,10 +228,13 @@ class SimSettings:
         A run stops as ``"diverged"`` when any state component exceeds this in
         magnitude (or becomes non-finite).
     backend : {"auto", "numba", "fused", "numpy"}
-        Implementation of the hot path: ``"auto"`` compiles two-link scenarios with
-        numba (``"numba"``), runs 6-DOF pose-zyx URDF pairs with the fewest Pinocchio
-        calls plus one compiled call for the laws (``"fused"``, sampled mode), and uses
-        numpy otherwise; all compute the same equations.
+        Implementation of the hot path: ``"auto"`` compiles the whole loop with numba
+        (``"numba"``) for two-link arms and for URDF arms in rows of the pose (any ``n >=
+        m``; their rigid-body terms by :mod:`armsync.models.chain` from the Pinocchio
+        model, every law), and uses numpy otherwise. ``"fused"`` (URDF arms in pose
+        rows, not the adaptive law: the fewest Pinocchio calls plus one compiled call for
+        the laws) is the compiled path's Pinocchio-checked twin. All compute the same
+        equations.
     """
 
     mode: Mode = "continuous"

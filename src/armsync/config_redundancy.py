@@ -84,7 +84,7 @@ def check_dimensions(sc: Any) -> None:
     ------
     ValueError
         Naming the field: coordinates that differ between the arms, a simulated
-        redundant leader, the continuous mode, actuator vectors that fit neither arm,
+        redundant leader, actuator vectors that fit neither arm,
         a posture of the wrong size.
     """
     m, m_f = coordinate_count(sc.leader), coordinate_count(sc.follower)
@@ -97,14 +97,6 @@ def check_dimensions(sc: Any) -> None:
         raise ValueError(f"leader.coordinates: a simulated leader needs as many joints as "
                          f"coordinates ({sc.leader.n} joints, {m} coordinates); choose "
                          f"{sc.leader.n} coordinates, or replay it as a recorded leader")
-    if sc.simulation.mode != "sampled":
-        raise ValueError(f"simulation.mode: arms with {sc.leader.n} and {sc.follower.n} joints "
-                         f"in {m} coordinates run in mode = 'sampled' (the continuous "
-                         "engine covers n = m only)")
-    if sc.simulation.backend == "numba":
-        raise ValueError("simulation.backend: 'numba' covers two-link arms; arms with "
-                         f"{sc.leader.n} and {sc.follower.n} joints in {m} coordinates run "
-                         "'fused' (or 'numpy'; 'auto' chooses)")
     if sc.leader.n != sc.follower.n:
         for name in ("torque_limit", "torque_rate_limit"):
             if np.atleast_1d(np.asarray(getattr(sc.actuators, name))).size != 1:

@@ -17,8 +17,10 @@ from typing import Any
 from armsync.backend import resolve_backend
 from armsync.config import Scenario
 from armsync.engines import engine_name
-from armsync.fast import compile_notice, compile_seconds, interruptible
+from armsync.engines.state import state_sizes
+from armsync.fast import compile_notice, compile_seconds, interruptible, kernel_kind
 from armsync.finished import FinishedRuns
+from armsync.models.planar2 import Planar2
 from armsync.simulator import simulate
 from armsync.sweep_pool import pool_results
 
@@ -77,9 +79,11 @@ def compile_first(scenarios: Iterable[Scenario], write: Callable[[str], None]) -
     kernels, and compile nothing.
     """
     kinds: dict[tuple[Any, ...], Scenario] = {}
-    for v in scenarios:
-        kinds.setdefault((resolve_backend(v, v.simulation.backend), engine_name(v),
-                          v.plant.backend, v.recording is not None, v.sensors.jitter_s > 0), v)
+    for v in scenarios:  # the compiled types differ by arm family and by the arms' sizes
+        two_link = isinstance(v.follower, Planar2)
+        kinds.setdefault((kernel_kind(resolve_backend(v, v.simulation.backend), two_link),
+                          engine_name(v), v.plant.backend, v.recording is not None,
+                          v.sensors.jitter_s > 0, state_sizes(v)), v)
 
     def run() -> None:
         for (backend, engine, *_), v in kinds.items():

@@ -5,7 +5,10 @@ closed form, Pinocchio) and the virtual manipulator's state, and returns the
 follower's torque, the state derivative and the diagnostics. :func:`make_controller_step`
 composes it with a model's term functions and the forward-Euler update of (10)-(11)
 into one controller sample; the numpy path calls the result as it is, and
-:mod:`armsync.fast` compiles the very same function with numba.
+:mod:`armsync.fast` compiles the very same function with numba. The other leader-velocity
+sources (:mod:`armsync.control.estimators`) are composed once too:
+:func:`make_source_step` (estimator and follower law; the simulator's realistic loop) and
+:func:`make_source_command` (that step behind the safety layer; the controller).
 
 References
 ----------
@@ -22,13 +25,13 @@ from typing import Any
 from numba.extending import register_jitable
 
 from armsync.control.adaptive import adaptive_law, advance_estimate, joint_reference
+from armsync.control.estimators import estimator_update
 from armsync.control.follower import (
     ADAPTIVE,
     clamp_to_reach,
     follower_law,
     nullspace_completion,
     reference_acceleration,
-    with_posture,
 )
 from armsync.control.mapping import map_reference
 from armsync.control.safety import (
@@ -40,7 +43,7 @@ from armsync.control.safety import (
     watchdog,
 )
 from armsync.control.virtual import virtual_euler, virtual_law, virtual_posture
-from armsync.linalg import add, as_array, fresh, mv, put, same, scale
+from armsync.linalg import add, as_array, fresh, mv, put, same, scale, sub
 from armsync.models.base import Array, arm_regressor
 from armsync.opspace import is_square, joint_torque, opspace_from_joint
 
@@ -93,24 +96,77 @@ def reference_law(P: Any, x_ref: Array, v_ref: Array, a_ref: Array, x: Array, dx
 
 
 def make_reference_side(dynamics: Callable[..., Any]) -> Callable[..., Any]:
-    """``reference_side(P, c, q, dq, x_ref, v_ref, a_ref) -> (tau, e, s)``.
+    """``reference_side(P, c, q, dq, x_ref, v_ref, a_ref) -> (tau, e, s, x, dx)``.
 
     The follower side on another velocity source's reference: the follower's terms, the
     operational-space transform, :func:`reference_law` and a redundant follower's
     null-space completion, as :func:`make_side` composes them for the virtual
-    manipulator.
+    manipulator; ``x``, ``dx = J dq`` are the follower's coordinates at ``(q, dq)``.
     """
 
     @register_jitable
     def reference_side(P: Any, c: Any, q: Array, dq: Array, x_ref: Array, v_ref: Array,
-                       a_ref: Array) -> tuple[Array, Array, Array]:
+                       a_ref: Array) -> tuple[Array, Array, Array, Array, Array]:
         x, J, dJ, M, C, F, g = dynamics(c, q, dq)
         M_x, C_x, F_x, g_x, J_inv = opspace_from_joint(M, C, F, g, J, dJ, P["dls_threshold"])
-        tau, e, s, _, _ = reference_law(P, x_ref, v_ref, a_ref, x, mv(J, dq), J, M_x, C_x,
-                                        F_x, g_x)
-        return with_posture(P, tau, J, J_inv, dJ, M_x, C, F, q, dq, g), e, s
+        dx = mv(J, dq)
+        tau, e, s, _, _ = reference_law(P, x_ref, v_ref, a_ref, x, dx, J, M_x, C_x, F_x, g_x)
+        return posture(P, tau, J, J_inv, dJ, M_x, C, F, q, dq, g), e, s, x, dx
 
+    posture = make_posture(as_array)  # one type from both branches, whatever the arm family
     return reference_side
+
+
+def make_posture(vec: Callable[..., Any]) -> Callable[..., Any]:
+    """``posture(P, tau, J, J_inv, dJ, M_x, C, F, q, dq, g)``: a redundant follower's torque.
+
+    :func:`~armsync.control.follower.with_posture` with both branches through ``vec``
+    (:func:`~armsync.linalg.as_array`: the square and the redundant branch give one type
+    in compiled code whose Jacobians are arrays of any size; :func:`~armsync.linalg.same`:
+    the laws' own type, tuples for the unrolled two-link code).
+    """
+
+    @register_jitable
+    def posture(P: Any, tau: Array, J: Array, J_inv: Array, dJ: Array, M_x: Array,
+                C: Array, F: Array, q: Array, dq: Array, g: Array) -> Array:
+        if is_square(J):  # :func:`~armsync.control.follower.with_posture`
+            return vec(tau)
+        return vec(nullspace_completion(P, tau, J, J_inv, dJ, M_x, C, F, q, dq, g))
+
+    return posture
+
+
+def make_source_step(dynamics: Callable[..., Any]
+                     ) -> tuple[Callable[..., Any], Callable[..., Any]]:
+    """``(follow_reference, source_step)``: another velocity source's sample, composed once.
+
+    ``follow_reference(P, c, q, dq, x_ref, v_ref, a_ref, x_m, D)`` is
+    :func:`make_reference_side`'s follower side on the reference ``(x_ref, v_ref,
+    a_ref)``, its :data:`DIAGNOSTICS` written into ``D`` as the virtual manipulator's
+    are: ``x_v``, ``dx_v`` rows hold ``x_ref``, ``v_ref``; ``e_v = x_ref - x_m``; ``z``
+    zeros (no integral state). ``source_step(P, E, t, c, x_link, x_m, q, dq, dx_m, D)``
+    is one sample of an estimator source: :func:`~armsync.control.estimators.estimator_update`
+    of the record ``E`` on the leader position ``x_link`` received (held) at ``t``
+    (``dx_m``, the true leader velocity, read by the ``oracle`` only), then
+    ``follow_reference``. Neither has a watchdog: the simulator's realistic loop calls
+    them as they are; :func:`make_source_command` puts the safety layer around the step.
+    """
+    reference_side = make_reference_side(dynamics)
+
+    @register_jitable
+    def follow_reference(P: Any, c: Any, q: Array, dq: Array, x_ref: Array, v_ref: Array,
+                         a_ref: Array, x_m: Array, D: Array) -> None:
+        tau, e, s, x, dx = reference_side(P, c, q, dq, x_ref, v_ref, a_ref)
+        write_diagnostics(D, tau, x_m, x_ref, v_ref, sub(x_ref, x_m), sub(x_ref, x_ref), x,
+                          dx, e, s)
+
+    @register_jitable
+    def source_step(P: Any, E: Any, t: float, c: Any, x_link: Array, x_m: Array, q: Array,
+                    dq: Array, dx_m: Array, D: Array) -> None:
+        x_ref, v_ref, a_ref = estimator_update(E, t, x_link, dx_m)
+        follow_reference(P, c, q, dq, x_ref, v_ref, a_ref, x_m, D)
+
+    return follow_reference, source_step
 
 
 @register_jitable
@@ -224,12 +280,7 @@ def make_side(terms: Callable[..., Any], regressor: Callable[..., Any] | None = 
                                                  P["v_ns_gain"])))
         return vec(dq_v)
 
-    @register_jitable
-    def posture(P: Any, tau: Array, J: Array, J_inv: Array, dJ: Array, M_x: Array,
-                C: Array, F: Array, q: Array, dq: Array, g: Array) -> Array:
-        if is_square(J):  # :func:`~armsync.control.follower.with_posture`
-            return vec(tau)
-        return vec(nullspace_completion(P, tau, J, J_inv, dJ, M_x, C, F, q, dq, g))
+    posture = make_posture(vec)
 
     @register_jitable
     def follower_side(P: Any, c_m: Any, c: Any, q_m: Array, q_v: Array, z: Array,
@@ -260,7 +311,8 @@ def make_side(terms: Callable[..., Any], regressor: Callable[..., Any] | None = 
 
 def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
                        step_override: Callable[..., Any] | None = None,
-                       regressor: Callable[..., Any] = arm_regressor
+                       regressor: Callable[..., Any] | None = arm_regressor,
+                       arrays: bool = False
                        ) -> tuple[Callable[..., Any], Callable[..., Any], Callable[..., Any]]:
     """``(follower_side, controller_step, command)`` for arms described by these functions.
 
@@ -271,6 +323,7 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
     ``controller_step`` are :func:`make_side`'s on :func:`make_terms` of them.
     ``step_override`` replaces that sample by another implementation of the same form
     (the fused URDF step: the same composition on Pinocchio's terms; Python only).
+    ``regressor``, ``arrays``: :func:`make_side`'s.
 
     ``command(P, S, W, t, c_m, c, q_m, present, q, dq, dx_m, timeout, damping, D)`` is
     the sample behind the safety layer of :mod:`armsync.control.safety`: the watchdog
@@ -279,7 +332,8 @@ def make_follower_side(kinematics: Callable[..., Any], dynamics: Callable[..., A
     :data:`LAW_RAN`, :data:`SAFE_STOP` or :data:`NON_FINITE` (the torque in ``D[0]`` is
     not finite and must not be sent); ``entered``: safe mode began at this call.
     """
-    follower_side, controller_step = make_side(make_terms(kinematics, dynamics), regressor)
+    follower_side, controller_step = make_side(make_terms(kinematics, dynamics), regressor,
+                                               arrays)
     step = controller_step if step_override is None else step_override
     guarded = make_command(dynamics, step, never_singular)
 
@@ -330,7 +384,17 @@ def make_command(dynamics: Callable[..., Any], step: Callable[..., Any],
     sample of :func:`make_follower_side`'s form). The codes are those of
     :func:`make_follower_side`'s ``command``.
     """
-    check = make_singularity_check(singularity)
+    return make_guarded(dynamics, step, make_singularity_check(singularity))
+
+
+def make_guarded(dynamics: Callable[..., Any], step: Callable[..., Any],
+                 check: Callable[..., Any]) -> Callable[..., Any]:
+    """:func:`make_command`'s ``command`` on any sample ``step`` and singularity ``check``.
+
+    ``check(S, t, c_m, c, q, threshold) -> reason`` (:func:`make_singularity_check`'s
+    form; 0: none) runs before ``step(P, S, t, c_m, c, q_m_held, q, dq, dx_m, D)``;
+    ``S`` is the step's own record (the virtual manipulator's, or an estimator's).
+    """
 
     @register_jitable
     def command(P: Any, S: Any, W: Any, t: float, c_m: Any, c: Any, q_m: Array,
@@ -350,3 +414,45 @@ def make_command(dynamics: Callable[..., Any], step: Callable[..., Any],
         return (LAW_RAN if all_finite(D[0]) else NON_FINITE), entered
 
     return command
+
+
+def make_follower_check(singularity: Callable[..., Any]) -> Callable[..., Any]:
+    """``check(E, t, c_m, c, q, threshold) -> reason``: the follower's ``q`` only.
+
+    :func:`make_singularity_check`'s form for a source without a virtual manipulator
+    (``E`` is not read): :data:`~armsync.control.safety.SINGULAR_FOLLOWER` when
+    ``singularity(c, q)`` is below ``threshold``, else 0.
+    """
+
+    @register_jitable
+    def check(E: Any, t: float, c_m: Any, c: Any, q: Array, threshold: float) -> int:
+        return singular_reason(singularity(c, q), math.inf, threshold)
+
+    return check
+
+
+def make_source_command(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
+                        singularity: Callable[..., Any]
+                        ) -> tuple[Callable[..., Any], Callable[..., Any], Callable[..., Any]]:
+    """``(command, sample, check)``: an estimator source in the embeddable controller.
+
+    ``sample(P, E, t, c_m, c, q_m, q, dq, dx_m, D)`` is :func:`make_source_step`'s
+    ``source_step`` on the leader's coordinates ``x_m = kinematics(c_m, q_m)[0]`` of the
+    (held) sample ``q_m``, with ``e_v = x_ref - x_m``. ``command(P, E, W, t, c_m, c, q_m,
+    present, q, dq, dx_m, timeout, damping, threshold, D) -> (code, entered)`` is that
+    sample behind the same safety layer as the virtual manipulator's :func:`make_command`
+    (watchdog, held sample, safe stop ``g - d dq``, :data:`NON_FINITE`), with the
+    follower-only singular-configuration stop ``check`` (:func:`make_follower_check`):
+    there is no ``q_v``. ``E`` is the estimator record
+    (:func:`~armsync.control.estimators.new_estimator`).
+    """
+    source_step = make_source_step(dynamics)[1]
+
+    @register_jitable
+    def sample(P: Any, E: Any, t: float, c_m: Any, c: Any, q_m: Array, q: Array, dq: Array,
+               dx_m: Array, D: Array) -> None:
+        x_m = kinematics(c_m, q_m)[0]
+        source_step(P, E, t, c, x_m, x_m, q, dq, dx_m, D)
+
+    check = make_follower_check(singularity)
+    return make_guarded(dynamics, sample, check), sample, check

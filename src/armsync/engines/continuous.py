@@ -20,9 +20,10 @@ from armsync.engines.loop import python_loop
 from armsync.engines.params import LoopArgs, loop_args
 from armsync.engines.state import arms, initial_state, rows_to_signals, sample_times, worst_arm
 from armsync.errors import Interrupted
+from armsync.fast.bound import bound_entry
 from armsync.models.base import ArmModel, Array
 from armsync.progress import Ticker
-from armsync.result import SIGNALS, Failure
+from armsync.result import SIGNALS, Failure, row_width
 
 Event = Callable[[float, Array], float]
 
@@ -30,11 +31,10 @@ Event = Callable[[float, Array], float]
 def _events(sc: Scenario) -> list[Event]:
     thr = sc.simulation.singular_threshold
     bound = sc.simulation.divergence_bound
-    n = sc.leader.n
     events: list[Event] = []
     for _, model, off in arms(sc):
         def singular(t: float, y: Array, model: ArmModel = model, off: int = off) -> float:
-            return model.singularity_measure(y[off:off + n]) - thr
+            return model.singularity_measure(y[off:off + model.n]) - thr
         singular.terminal = True  # type: ignore[attr-defined]
         events.append(singular)
 
@@ -46,11 +46,22 @@ def _events(sc: Scenario) -> list[Event]:
 
 
 def _kernels(a: LoopArgs) -> tuple[Any, Any]:
-    if a.compiled:
-        from armsync.fast import planar2
+    if a.compiled:  # the entry points bound once: no typing of the arm tuples per call
+        fast, y0 = a.module, np.zeros(1)
+        rhs = bound_entry(fast.rhs, 0.0, y0, 0, a.PL, a.PF, a.c_m, a.c, a.c_pm, a.c_p)
+        signals_at = bound_entry(fast.signals_at, 0.0, y0, a.PL, a.PF, a.c_m, a.c,
+                                 np.zeros((1, 1)))
 
-        return (lambda t, y, ph: planar2.rhs(t, y, ph, a.PL, a.PF, a.c_m, a.c, a.c_pm, a.c_p),
-                lambda t, y, row: planar2.signals_at(t, y, a.PL, a.PF, a.c_m, a.c, row))
+        def compiled_rhs(t: float, y: Array, ph: int) -> Array:
+            out: Array = rhs(float(t), np.ascontiguousarray(y, dtype=float), int(ph), a.PL,
+                             a.PF, a.c_m, a.c, a.c_pm, a.c_p)
+            return out
+
+        def compiled_signals(t: float, y: Array, row: Array) -> None:
+            signals_at(float(t), np.ascontiguousarray(y, dtype=float), a.PL, a.PF, a.c_m, a.c,
+                       row)
+
+        return compiled_rhs, compiled_signals
     L = python_loop(a.backend)
     return (lambda t, y, ph: L.rhs(t, y, ph, a.PL[0], a.PF[0], a.c_m, a.c, a.c_pm, a.c_p),
             lambda t, y, row: L.signals_at(t, y, a.PL[0], a.PF[0], a.c_m, a.c, row))
@@ -82,7 +93,7 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker
     events = _events(sc)
     filled = 0
     rhs, signals_at = _kernels(loop_args(sc))
-    rows = np.full((grid.size, len(SIGNALS), sc.leader.n), np.nan)
+    rows = np.full((grid.size, len(SIGNALS), row_width(sc)), np.nan)
     failure: Failure | None = _bad_state(sc, 0.0, y)  # an event needs a crossing: check y(0)
     if failure is not None:
         edges = [0.0]  # nothing to integrate
@@ -148,7 +159,7 @@ def _event_failure(sc: Scenario, t: float, y: Array, sol: object) -> Failure:
     t_events = sol.t_events  # type: ignore[attr-defined]
     for (arm, model, off), te in zip(arms(sc), t_events[:3], strict=True):
         if te.size:
-            m = model.singularity_measure(y[off:off + sc.leader.n])
+            m = model.singularity_measure(y[off:off + model.n])
             return Failure(arm, t, f"singular configuration: singularity measure "
                                    f"fell to {m:.3g} (threshold "
                                    f"{sc.simulation.singular_threshold:g})")

@@ -44,6 +44,17 @@ from armsync.opspace import forward_dynamics, joint_torque, opspace_from_joint
 from armsync.path import line_point, trapezoid_arc
 
 
+@register_jitable
+def continuous_state(y: Array, PL: Any) -> tuple[Array, Array, Array, Array, Array, Array]:
+    """The blocks of the continuous loop's ``y``: a simulated leader has ``m`` joints.
+
+    ``m`` is the path's dimension (``PL["x_start"]``); the follower's ``n`` is what is
+    left, ``(len(y) - 4 m) / 2``.
+    """
+    m = len(PL["x_start"])
+    return split_state(y, m, m, (y.size - 4 * m) // 2)
+
+
 class Loop(NamedTuple):
     """The pieces of the closed loop for one arm family (see :func:`make_loop`)."""
 
@@ -63,7 +74,9 @@ class Loop(NamedTuple):
 def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
               joint_dynamics: Callable[..., Any], singularity: Callable[..., Any],
               controller_step: Callable[..., Any] | None = None,
-              regressor: Callable[..., Any] = arm_regressor) -> Loop:
+              regressor: Callable[..., Any] | None = arm_regressor,
+              plant_accel: Callable[..., Any] | None = None, arrays: bool = False,
+              signed_singularity: Callable[..., Any] | None = None) -> Loop:
     """The closed loop for arms whose terms come from these functions.
 
     ``kinematics(c, q) -> (x, J)``, ``dynamics(c, q, dq) -> (x, J, dJ, M, C, F, g)``,
@@ -74,7 +87,15 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
     have them (equal in every built-in scenario). ``controller_step`` replaces the
     composed controller sample by another implementation of the same form (the fused
     6-DOF step of :mod:`armsync.fast.pose`; Python loops only). ``regressor(c, q, dq,
-    v, a) -> (Y, known)`` is the follower's, for the adaptive law.
+    v, a) -> (Y, known)`` is the follower's, for the adaptive law (``None``: none).
+    ``plant_accel(c, q, dq, tau) -> ddq`` is Eq. (1) solved by the arm family's own
+    algorithm (URDF arms: the articulated-body algorithm, :mod:`armsync.models.chain_aba`,
+    no mass matrix formed), in place of :func:`~armsync.opspace.forward_dynamics` on
+    ``joint_dynamics``. ``arrays``: the follower
+    side returns arrays whatever the shapes (:func:`armsync.control.sync.make_side`).
+    ``signed_singularity(c, q) -> (measure, det J)`` gives both of the sample checks
+    from one evaluation of the arm's Jacobian (default: ``singularity`` and
+    :func:`~armsync.engines.state.jacobian_det` of ``kinematics``).
     """
 
     @register_jitable
@@ -96,45 +117,57 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
         return joint_torque(J, tau_x), x_d, dx_d, x, dx
 
     follower_side, composed_step, command = make_follower_side(kinematics, dynamics,
-                                                                controller_step, regressor)
+                                                                controller_step, regressor,
+                                                                arrays)
     controller_step = composed_step if controller_step is None else controller_step
 
     @register_jitable
-    def plant_accel(c: Any, q: Array, dq: Array, tau: Array) -> Array:
+    def matrix_accel(c: Any, q: Array, dq: Array, tau: Array) -> Array:
         """The plant, Eq. (1): joint accelerations under the torque ``tau``."""
         M, C, F, g, f = joint_dynamics(c, q, dq)
         return forward_dynamics(M, C, F, g, dq, sub(tau, f))  # (1), friction f opposing
+
+    plant_accel = matrix_accel if plant_accel is None else plant_accel
 
     plant_rk4 = make_rk4(plant_accel)
 
     @register_jitable
     def rhs(t: float, y: Array, phase: int, PL: Any, PF: Any, c_m: Any, c: Any, c_pm: Any,
             c_p: Any) -> Array:
-        """The continuous closed loop ``dy/dt``, ``y = (q_m, dq_m, q_v, z, q, dq)``."""
-        n = y.size // 6
-        q_m, dq_m, q_v, z, q, dq = split_state(y, n)
+        """The continuous closed loop ``dy/dt``, ``y = (q_m, dq_m, q_v, z, q, dq)``.
+
+        A simulated leader has as many joints as coordinates (``m``, the path's); the
+        follower has ``n >= m`` (:func:`~armsync.engines.state.split_state`).
+        """
+        q_m, dq_m, q_v, z, q, dq = continuous_state(y, PL)
         tau_m, _, _, _, dx_m = leader_command(PL, t, phase, c_m, q_m, dq_m)
         out = follower_side(PF, c_m, c, q_m, q_v, z, q, dq, dx_m, PF["theta0"])
-        dy = np.empty(6 * n)
-        put(dy[0:n], dq_m)
-        put(dy[n:2 * n], plant_accel(c_pm, q_m, dq_m, tau_m))  # (1)
-        put(dy[2 * n:3 * n], out[1])  # dq_v
-        put(dy[3 * n:4 * n], out[2])  # dz
-        put(dy[4 * n:5 * n], dq)
-        put(dy[5 * n:6 * n], plant_accel(c_p, q, dq, out[0]))  # (1)
+        dy = np.empty(y.size)
+        b = continuous_state(dy, PL)
+        put(b[0], dq_m)
+        put(b[1], plant_accel(c_pm, q_m, dq_m, tau_m))  # (1)
+        put(b[2], out[1])  # dq_v
+        put(b[3], out[2])  # dz
+        put(b[4], dq)
+        put(b[5], plant_accel(c_p, q, dq, out[0]))  # (1)
         return dy
 
     @register_jitable
     def signals_at(t: float, y: Array, PL: Any, PF: Any, c_m: Any, c: Any, row: Array
                    ) -> None:
         """The recorded signals of the continuous loop at one sample, into ``row``."""
-        n = y.size // 6
-        q_m, dq_m, q_v, z, q, dq = split_state(y, n)
+        q_m, dq_m, q_v, z, q, dq = continuous_state(y, PL)
         tau_m, x_d, dx_d, _, dx_m = leader_command(PL, t, -1, c_m, q_m, dq_m)
         tau, _, _, x_m, x_v, dx_v, e_v, x, dx, e, s, _ = follower_side(
             PF, c_m, c, q_m, q_v, z, q, dq, dx_m, PF["theta0"])
         write_signals(row, x_d, dx_d, x_m, dx_m, x_v, dx_v, x, dx, e_v, z, e, s, q_m, dq_m,
                       q_v, q, dq, tau_m, tau)
+
+    @register_jitable
+    def measure_and_det(c: Any, q: Array) -> tuple[float, float]:
+        return singularity(c, q), jacobian_det(kinematics(c, q)[1])
+
+    signed = measure_and_det if signed_singularity is None else signed_singularity
 
     @register_jitable
     def check_arm(c: Any, q: Array, dq: Array, thr: float, bound: float, sign: Array,
@@ -144,10 +177,10 @@ def make_loop(kinematics: Callable[..., Any], dynamics: Callable[..., Any],
         ``sign[i]`` holds the arm's ``det J`` at its previous sample (0: none): a sign
         change means it passed through a singularity between the two samples.
         """
-        code = check_block(q, dq, singularity(c, q), thr, bound)
+        measure, det = signed(c, q)
+        code = check_block(q, dq, measure, thr, bound)
         if code != 0:
             return code
-        det = jacobian_det(kinematics(c, q)[1])
         if crossed(sign[i], det):
             return CROSSED
         sign[i] = det

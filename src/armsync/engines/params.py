@@ -14,8 +14,9 @@ class LoopArgs(NamedTuple):
     """Records ``PL``, ``PF`` and the arms as the laws know them and as the plants have them.
 
     ``backend`` (from :func:`~armsync.controller.resolve_backend`): ``"numba"`` runs the
-    loop of :mod:`armsync.fast.planar2` (the arms are coefficient vectors), the others
-    :func:`armsync.engines.loop.python_loop` (model objects).
+    compiled loop of the arms' family (:func:`armsync.fast.family.compiled_module`; the
+    arms are its arrays), the others :func:`armsync.engines.loop.python_loop` (model
+    objects).
     """
 
     backend: str
@@ -25,11 +26,19 @@ class LoopArgs(NamedTuple):
     c: Any
     c_pm: Any
     c_p: Any
+    scenario: Scenario
 
     @property
     def compiled(self) -> bool:
-        """Whether the compiled two-link loop runs."""
+        """Whether the compiled loop runs (:attr:`module`)."""
         return self.backend == "numba"
+
+    @property
+    def module(self) -> Any:
+        """The compiled loop's entry points (backend ``"numba"`` only)."""
+        from armsync.fast.family import compiled_module
+
+        return compiled_module(self.scenario)
 
 
 def loop_args(sc: Scenario) -> LoopArgs:
@@ -38,7 +47,13 @@ def loop_args(sc: Scenario) -> LoopArgs:
 
     backend = resolve_backend(sc, sc.simulation.backend)
     models = (sc.leader, sc.controller_follower, sc.leader, sc.follower)
-    arms = [m.coeffs for m in models] if backend == "numba" else models  # type: ignore[attr-defined]
+    if backend == "numba":
+        from armsync.fast.family import compiled_arm
+
+        arms: Any = [compiled_arm(m, sc) for m in models]
+    else:
+        arms = models
     # the plants are the arms of the scenario; the follower law knows its model of
     # [follower_control.model] (exact without that table); the leader's tracker knows its own
-    return LoopArgs(backend, leader_params(sc), follower_params(sc), *arms)
+    return LoopArgs(backend, leader_params(sc), follower_params(sc), arms[0], arms[1], arms[2],
+                    arms[3], sc)

@@ -54,6 +54,7 @@ from armsync.engines.state import (
 )
 from armsync.errors import Interrupted
 from armsync.fast.bound import bound_entry
+from armsync.fast.family import compiled_arm, compiled_module
 from armsync.models.base import Array
 from armsync.progress import Ticker
 from armsync.result import SIGNALS, Failure, row_width, signal_width
@@ -129,11 +130,8 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker | None = None
     order = ("PL", "PF", "RS", "S", "W", "ES", "LS", "SS", "Em", "Ef", "Bm", "Bf", "Am", "Af")
     try:
         if backend == "numba" and sc.plant.backend == "ode":
-            from armsync.fast import planar2
-
-            c_m, c_p = sc.leader.coeffs, sc.follower.coeffs  # type: ignore[attr-defined]
-            c = sc.controller_follower.coeffs  # type: ignore[attr-defined]
-            ode_loop: Any = planar2.realistic_ode_loop
+            c_m, c, c_p = _compiled_arms(sc)
+            ode_loop: Any = compiled_module(sc).realistic_ode_loop
             filled, code, arm = ode_loop(
                 grid, rng, *(R[k] for k in order), c_m, c, c_m, c_p, q_m, dq_m, q, dq, q_m0, q0,
                 nan_times, gaps, R["rec"], R["arrived"], R["LB"], R["LD"], rows, cond)
@@ -168,6 +166,12 @@ def _to_signals(sc: Scenario, rows: Array, cond: Array, signals: dict[str, Array
     signals["cond_J"] = cond[:, None]
 
 
+def _compiled_arms(sc: Scenario) -> tuple[Any, Any, Any]:
+    """The leader, the follower as the law knows it and the plant, as compiled arrays."""
+    return (compiled_arm(sc.leader, sc), compiled_arm(sc.controller_follower, sc),
+            compiled_arm(sc.follower, sc))
+
+
 def _failure(sc: Scenario, code: int, arm: int, t: float) -> Failure:
     if code == NON_FINITE_COMMAND:
         return Failure("follower", t, "non-finite command: the follower law's torque is not "
@@ -200,13 +204,11 @@ def _python_driven(sc: Scenario, backend: str, grid: Array, rng: Any, R: dict[st
     n, _, n_f = state_sizes(sc)
     plants = _plants(sc, q_m, dq_m, q, dq)
     if backend == "numba":
-        from armsync.fast import planar2
-
-        c_m = sc.leader.coeffs  # type: ignore[attr-defined]
-        c = sc.controller_follower.coeffs  # type: ignore[attr-defined]
+        c_m, c, _ = _compiled_arms(sc)
         recs = [R[k] for k in order]
-        period: Any = planar2.realistic_tick
-        sample: Any = planar2.realistic_sample
+        fast = compiled_module(sc)
+        period: Any = fast.realistic_tick
+        sample: Any = fast.realistic_sample
     else:
         c_m, c = sc.leader, sc.controller_follower
         recs = [R[k] if k in BUFFERS else R[k][0] for k in order]
@@ -260,7 +262,6 @@ def _engine_driven(sc: Scenario, grid: Array, rng: Any, R: dict[str, Any],
     """
     import mujoco
 
-    from armsync.fast import planar2
     from armsync.plants import MujocoPlant
 
     hw, n = sc.plant, sc.leader.n
@@ -277,13 +278,12 @@ def _engine_driven(sc: Scenario, grid: Array, rng: Any, R: dict[str, Any],
     views = (lead[0], lead[1], df.qpos, df.qvel, lead[2], lead[3], df.warning.number,
              pf.warning_baseline, lead[4], df.ctrl)
     nsteps = np.maximum(1, np.rint(np.diff(grid) / hw.timestep)).astype(int).tolist()
-    c_m = sc.leader.coeffs  # type: ignore[attr-defined]
-    c = sc.controller_follower.coeffs  # type: ignore[attr-defined]
+    c_m, c, _ = _compiled_arms(sc)
     recs = [R[k] for k in order]
-    D = np.zeros((10, n))
+    D = np.zeros((10, sc.follower.n))
     args = (grid, rng, *recs, c_m, c, *views, q_m0, q0, nan_times, gaps, R["rec"], R["arrived"],
             R["LB"], R["LD"], D, rows, cond)
-    period = bound_entry(planar2.realistic_engine_period, 0, *args)
+    period = bound_entry(compiled_module(sc).realistic_engine_period, 0, *args)
     step, mf = mujoco.mj_step, pf.model
     mm = pm.model if isinstance(pm, MujocoPlant) else None
     for k in range(grid.size):

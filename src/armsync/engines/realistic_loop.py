@@ -32,15 +32,14 @@ import numpy as np
 from numba.extending import register_jitable
 
 from armsync.control.actuators import actuate
-from armsync.control.estimators import estimator_update
 from armsync.control.rn_observer import RODRIGUEZ_NIJMEIJER, make_rn_reference
 from armsync.control.safety import all_finite
 from armsync.control.sensors import sensor_read, sensor_sample
-from armsync.control.sync import NON_FINITE, make_reference_side
+from armsync.control.sync import NON_FINITE, make_source_step
 from armsync.engines.link import link_step
 from armsync.engines.loop import Loop
 from armsync.engines.state import check_block, write_signals
-from armsync.linalg import mv, put, singular_values, sub
+from armsync.linalg import mv, put, singular_values
 from armsync.models.base import Array
 
 #: Failure code of a tick whose follower torque is not finite (codes 1-3: check_block).
@@ -74,7 +73,7 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
     leader_command, command, plant_rk4 = loop.leader_command, loop.command, loop.plant_rk4
     desired = loop.desired
     rn_reference = make_rn_reference(dynamics)
-    reference_side = make_reference_side(dynamics)
+    follow_reference, source_step = make_source_step(dynamics)  # as the controller's
 
     @register_jitable
     def tick(k: int, times: Array, rng: Any, PL: Any, PF: Any, RS: Any, S: Any, W: Any,
@@ -146,19 +145,15 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
             valid = present and all_finite(link)
             if valid:
                 put(LS["x_link"], kinematics(c_m, link)[0])
+            # the diagnostics rows: x_v, dx_v hold the reference, e_v = x_ref - x_m (the
+            # true leader), z zeros (make_source_step); no watchdog here
             if RS["source"] == RODRIGUEZ_NIJMEIJER:
                 x_ref, v_ref, a_ref, _ = rn_reference(ES, t_u, c_m, link, valid, tau_m_cmd)
-            else:
-                x_ref, v_ref, a_ref = estimator_update(ES, t_u, LS["x_link"].copy(), dx_m)
-            tau_ref, e, s = reference_side(PF, c, qf_meas, dqf_meas, x_ref, v_ref, a_ref)
-            tau_cmd = zero_f.copy()
-            put(tau_cmd, tau_ref)
-            put(D[2], x_ref)
-            put(D[3], v_ref)
-            put(D[4], sub(x_ref, x_m))
-            put(D[5], sub(x_ref, x_ref))  # z: none (m zeros)
-            put(D[8], e)
-            put(D[9], s)
+                follow_reference(PF, c, qf_meas, dqf_meas, x_ref, v_ref, a_ref, x_m, D)
+            else:  # SyncController's source command runs this very step
+                source_step(PF, ES, t_u, c, LS["x_link"].copy(), x_m, qf_meas, dqf_meas, dx_m,
+                            D)
+            tau_cmd = D[0].copy()
         else:
             code, _ = command(PF, S, W, t_u, c_m, c, link, present, qf_meas, dqf_meas, dx_m,
                               RS["timeout"], RS["damping"], D)

@@ -51,9 +51,7 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker
     rec, _ = leader_samples(sc, grid)
     try:
         if sc.recording is not None and a.compiled:  # the leader's q_m: the recording's
-            from armsync.fast import planar2
-
-            filled, code, arm = planar2.recorded_loop(a.PL, a.PF, S, a.c_m, a.c, a.c_p, rec, q,
+            filled, code, arm = a.module.recorded_loop(a.PL, a.PF, S, a.c_m, a.c, a.c_p, rec, q,
                                                       dq, grid, st.plant_substeps,
                                                       st.singular_threshold,
                                                       st.divergence_bound, rows, theta)
@@ -62,9 +60,7 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker
                 a.PL[0], a.PF[0], S[0], a.c_m, a.c, a.c_p, rec, q.copy(), dq.copy(), grid,
                 st.plant_substeps, st.singular_threshold, st.divergence_bound, rows, theta)
         elif a.compiled:
-            from armsync.fast import planar2
-
-            filled, code, arm = planar2.sampled_loop(a.PL, a.PF, S, a.c_m, a.c, a.c_pm, a.c_p,
+            filled, code, arm = a.module.sampled_loop(a.PL, a.PF, S, a.c_m, a.c, a.c_pm, a.c_p,
                                                      q_m, dq_m, q, dq, grid, st.plant_substeps,
                                                      st.singular_threshold,
                                                      st.divergence_bound, rows, theta)

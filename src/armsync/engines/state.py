@@ -33,9 +33,16 @@ FAIL_REASONS = {1: "non-finite state", 2: "state beyond the divergence bound",
 
 
 @register_jitable
-def split_state(y: Array, n: int) -> tuple[Array, Array, Array, Array, Array, Array]:
-    """Split ``y`` into ``(q_m, dq_m, q_v, z, q, dq)`` (views)."""
-    return y[0:n], y[n:2 * n], y[2 * n:3 * n], y[3 * n:4 * n], y[4 * n:5 * n], y[5 * n:6 * n]
+def split_state(y: Array, n_m: int, m: int, n: int
+                ) -> tuple[Array, Array, Array, Array, Array, Array]:
+    """The one layout of the loop's state: ``y = (q_m, dq_m, q_v, z, q, dq)`` (views).
+
+    Blocks of sizes ``(n_m, n_m, n_m, m, n, n)``: the leader's joints, the coordinates,
+    the follower's joints (:func:`state_sizes`).
+    """
+    a, b, c = n_m, 2 * n_m, 3 * n_m
+    d = c + m
+    return y[0:a], y[a:b], y[b:c], y[c:d], y[d:d + n], y[d + n:d + 2 * n]
 
 
 @register_jitable
@@ -166,10 +173,8 @@ def state_sizes(sc: Scenario) -> tuple[int, int, int]:
     return sc.leader.n, coordinate_count(sc.leader), sc.follower.n
 
 
-def split_sizes(y: Array, n_m: int, m: int, n: int) -> tuple[Array, ...]:
-    """:func:`split_state` for blocks of sizes ``(n_m, n_m, n_m, m, n, n)`` (views)."""
-    cuts = np.cumsum([n_m, n_m, n_m, m, n])
-    return tuple(np.split(y, cuts))
+#: :func:`split_state` by the name the engines' Python code uses (one layout, one function).
+split_sizes = split_state
 
 
 def initial_state(sc: Scenario) -> Array:
@@ -227,9 +232,9 @@ def needs_watchdog(sc: Scenario) -> bool:
 
 def arms(sc: Scenario) -> tuple[tuple[ArmName, ArmModel, int], ...]:
     """Each arm with the model whose singularities matter and the offset of its q in y."""
-    n = sc.leader.n
-    return (("leader", sc.leader, 0), ("virtual", sc.leader, 2 * n),
-            ("follower", sc.follower, 4 * n))
+    n_m, m, _ = state_sizes(sc)
+    return (("leader", sc.leader, 0), ("virtual", sc.leader, 2 * n_m),
+            ("follower", sc.follower, 3 * n_m + m))
 
 
 def sample_times(sc: Scenario) -> Array:

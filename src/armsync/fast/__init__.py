@@ -47,15 +47,18 @@ if not os.environ.get("NUMBA_CACHE_DIR"):
     numba.config.CACHE_DIR = str(cache_dir())  # type: ignore[attr-defined]
 
 
-#: Seconds the first compile of the kernels of one run took, per backend (arm family) and
-#: engine: numba's ``numba:compile`` events timed around one 10 ms ``simulate`` each, with
-#: ``NUMBA_CACHE_DIR`` empty, on the project's 2-core machine shared with other jobs
-#: (numba 0.68.1, Python 3.11; a quiet machine is faster): the paper (``numba``, two-link
-#: arms) at 1 kHz with ideal sensors (sampled: 28 s), noise 1e-4 (realistic: 65 s) and
-#: continuous (17 s), and ur5-to-ur10 (``fused``, 6-DOF URDF arms in pose coordinates:
-#: 127 s, the realistic engine assumed alike).
+#: Seconds the first compile of the kernels of one run took, per implementation and
+#: engine: ``simulate`` of a short run with ``NUMBA_CACHE_DIR`` empty, on the project's
+#: 2-core machine shared with other jobs (numba 0.68.1, Python 3.11; a quiet machine is
+#: faster). ``"numba"``: the paper's two-link arms at 1 kHz with ideal sensors (sampled:
+#: 28 s), noise 1e-4 (realistic: 65 s) and continuous (17 s); ``"numba-urdf"``: URDF arms
+#: compiled end to end (:mod:`armsync.fast.urdf`; ur5-to-ur10 sampled 69 s and
+#: continuous 45 s, so101-to-ur5 on the realistic MuJoCo engine 57 s, 2026-12-24);
+#: ``"fused"``: ur5-to-ur10 on the fused path (127 s, the realistic engine assumed alike).
 COMPILE_S: dict[tuple[str, str], float] = {
     ("numba", "sampled"): 28.0, ("numba", "realistic"): 65.0, ("numba", "continuous"): 17.0,
+    ("numba-urdf", "sampled"): 69.0, ("numba-urdf", "realistic"): 57.0,
+    ("numba-urdf", "continuous"): 45.0,
     ("fused", "sampled"): 127.0, ("fused", "realistic"): 127.0,
 }
 #: The figure for a backend and engine without one of their own.
@@ -65,8 +68,17 @@ NOTICE = "armsync: compiling the kernels for this arm pair (once, about {seconds
 
 
 def compile_seconds(backend: str, engine: str) -> float:
-    """About how long the first compile of a run on ``backend`` and ``engine`` takes [s]."""
+    """About how long the first compile of a run on ``backend`` and ``engine`` takes [s].
+
+    ``backend`` is :data:`COMPILE_S`'s key: ``"numba-urdf"`` for URDF arms compiled end
+    to end (:func:`kernel_kind`).
+    """
     return COMPILE_S.get((backend, engine), DEFAULT_COMPILE_S)
+
+
+def kernel_kind(backend: str, two_link: bool) -> str:
+    """The :data:`COMPILE_S` key of a backend: the compiled loop of URDF arms has its own."""
+    return "numba-urdf" if backend == "numba" and not two_link else backend
 
 
 class _Notice(event.Listener):

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numba
 
-from armsync.control.sync import make_command, make_singularity_check
+from armsync.control.sync import make_command, make_singularity_check, make_source_command
 from armsync.engines.loop import make_loop
 from armsync.engines.realistic_loop import make_realistic
 from armsync.models import planar2 as P2
@@ -27,6 +27,9 @@ _step, _rk4 = _LOOP.controller_step, _LOOP.plant_rk4
 #: the embeddable controller's sample: the loop's step, the singular-configuration stop
 _command = make_command(P2.terms, _step, P2.singularity_measure)
 _singular = make_singularity_check(P2.singularity_measure)
+#: the embeddable controller with an estimator source (make_source_command)
+_source_command, _source_sample, _source_check = make_source_command(
+    P2.kinematics, P2.terms, P2.singularity_measure)
 
 
 @jit
@@ -79,6 +82,30 @@ def command(PF, S, W, t, c_m, c, q_m, present, q, dq, dx_m, timeout, damping, th
 def singular_reason(S, t, c_m, c, q, threshold):  # noqa: ANN001, ANN201
     """Why ``q`` or ``q_v(t)`` is singular (:data:`armsync.control.safety.REASONS`), or 0."""
     return _singular(S[0], t, c_m, c, q, threshold)
+
+
+@jit
+def source_command(PF, E, W, t, c_m, c, q_m, present, q, dq, dx_m, timeout, damping,  # noqa: ANN001, ANN201, E501
+                   threshold, D):
+    """An estimator source's sample behind the safety layer: ``(code, entered safe mode)``.
+
+    :func:`armsync.control.sync.make_source_command`'s ``command``; ``E`` is the
+    estimator record (:func:`armsync.control.estimators.new_estimator`).
+    """
+    return _source_command(PF[0], E[0], W[0], t, c_m, c, q_m, present, q, dq, dx_m, timeout,
+                           damping, threshold, D)
+
+
+@jit
+def source_sample(PF, E, t, c_m, c, q_m, q, dq, dx_m, D):  # noqa: ANN001, ANN201
+    """An estimator source's bare sample (no safety layer): ``E`` and ``D`` are written."""
+    _source_sample(PF[0], E[0], t, c_m, c, q_m, q, dq, dx_m, D)
+
+
+@jit
+def source_singular_reason(E, t, c_m, c, q, threshold):  # noqa: ANN001, ANN201
+    """Why the follower's ``q`` is singular (an estimator source has no ``q_v``), or 0."""
+    return _source_check(E[0], t, c_m, c, q, threshold)
 
 
 @jit

@@ -272,6 +272,16 @@ class PinocchioArm:
         """Diagonal viscous friction from the scenario."""
         return self._F
 
+    @property
+    def frame_id(self) -> int:
+        """Pinocchio's id of the end-effector frame (:attr:`frame`)."""
+        return self._fid
+
+    @property
+    def friction_levels(self) -> tuple[Array, Array]:
+        """``(F_c, F_s)``: the Coulomb and Stribeck levels of :meth:`friction_torque`."""
+        return self._F_cs
+
     def friction_torque(self, dq: Array) -> Array:
         """Coulomb/Stribeck torque opposing ``dq`` (:func:`friction_vector`)."""
         return friction_vector(*self._F_cs, float(self.stribeck_velocity),
