@@ -69,21 +69,15 @@ def test_the_screened_measure_is_on_the_exact_side_of_the_threshold(name: str) -
     assert sides == {True, False}
 
 
-def test_auto_compiles_urdf_pairs_the_adaptive_law_included() -> None:
+def test_auto_compiles_urdf_pairs_and_says_why_not() -> None:
     for name in ("ur5-to-ur10", "ur5-to-panda", "so101-to-ur5", "z1-to-ur5"):
         assert resolve_backend(armsync.load_scenario(name), "auto") == "numba", name
-    sc = with_sim(armsync.load_scenario("ur5-to-ur10"), mode="sampled", t_end=0.3)
+    sc = with_sim(armsync.load_scenario("ur5-to-ur10"), mode="sampled")
     adaptive = dataclasses.replace(sc, follower_control=dataclasses.replace(
         sc.follower_control, law="adaptive"))
-    assert resolve_backend(adaptive, "auto") == "numba"
-    with pytest.raises(InputError, match="'fused' covers .* laws other than 'adaptive'"):
-        resolve_backend(adaptive, "fused")
-    a, b = (armsync.simulate(with_sim(adaptive, backend=k)) for k in ("numpy", "numba"))
-    assert a.status == b.status == "ok"
-    for key in ("tau", "theta_hat", "x"):
-        scale = max(1.0, float(np.max(np.abs(a[key]))))
-        assert np.max(np.abs(a[key] - b[key])) <= 1e-9 * scale, key
-    assert np.max(np.abs(b["theta_hat"][-1] - b["theta_hat"][0])) > 0  # it adapted
+    assert resolve_backend(adaptive, "auto") == "numpy"
+    with pytest.raises(InputError, match="'numba' cannot compile this scenario: the adaptive"):
+        resolve_backend(adaptive, "numba")
 
 
 def test_one_compile_serves_every_pair_of_urdf_arms_of_one_size() -> None:
@@ -116,3 +110,20 @@ def test_the_continuous_engine_takes_a_redundant_follower() -> None:
         assert np.max(np.abs(a[key] - b[key])) <= 1e-7 * scale, key
     sampled = armsync.simulate(with_sim(sc, mode="sampled"))
     assert np.max(np.abs(sampled["x"] - b["x"])) < 1e-3  # the same loop, sampled at 1 kHz
+
+
+def test_the_arrays_regressor_is_the_arms() -> None:
+    """:func:`urdf_terms.regressor` (ready for a compiled adaptive law) = PinocchioArm's."""
+    from armsync.fast.family import compiled_arm
+    from armsync.models import urdf_terms
+
+    sc = armsync.load_scenario("ur5-to-ur10")
+    arm = dataclasses.replace(sc.follower, armature=0.3, joint_friction=1.5)
+    c = compiled_arm(arm, sc)
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q, dq, v, a = (rng.uniform(-1.0, 1.0, 6) for _ in range(4))
+        Y, known = urdf_terms.regressor(c, q, dq, v, a)
+        Y0, known0 = arm.regressor(q, dq, v, a)
+        assert np.allclose(Y, Y0, rtol=0, atol=1e-12 * np.abs(Y0).max())
+        assert np.allclose(known, known0, rtol=0, atol=1e-12 * np.abs(known0).max())

@@ -26,7 +26,8 @@ def compiled_reason(sc: Scenario) -> str:
     """Why the whole loop of ``sc`` cannot be compiled ("" when it can).
 
     Two-link arms always can; URDF arms in rows of the pose can when every joint is
-    revolute or prismatic (:func:`armsync.models.chain.chain_of`), any law.
+    revolute or prismatic (:func:`armsync.models.chain.chain_of`) and the law is not the
+    adaptive one (:mod:`armsync.fast.urdf` says why).
     """
     from armsync.models.planar2 import Planar2
     from armsync.models.urdf_terms import has_arrays
@@ -34,6 +35,9 @@ def compiled_reason(sc: Scenario) -> str:
     arms = (sc.leader, sc.controller_follower, sc.follower)
     if all(isinstance(a, Planar2) for a in arms):
         return ""
+    if sc.follower_control.law == "adaptive":
+        return ("the adaptive law on URDF arms runs numpy (its compiled regressor made the "
+                "cold compile ten times longer)")
     for a in arms:
         reason = has_arrays(a)
         if reason:
@@ -46,7 +50,7 @@ def resolve_backend(sc: Scenario, backend: Backend) -> Literal["numba", "fused",
 
     ``"auto"``: ``"numba"`` (everything compiled) for two-link arms and for URDF arms in
     rows of the pose (``pose-zyx``, ``position``, ``position-yaw``, component lists; any
-    ``n >= m``; :func:`compiled_reason`),
+    ``n >= m``) with a law other than the adaptive one (:func:`compiled_reason`),
     ``"numpy"`` otherwise (numba is a core dependency). ``"fused"`` (the fewest Pinocchio
     calls + one compiled call for the laws) is chosen only by name. Every backend runs the
     same functions of :mod:`armsync.control`, compiled or not.

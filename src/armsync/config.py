@@ -231,7 +231,7 @@ class SimSettings:
         Implementation of the hot path: ``"auto"`` compiles the whole loop with numba
         (``"numba"``) for two-link arms and for URDF arms in rows of the pose (any ``n >=
         m``; their rigid-body terms by :mod:`armsync.models.chain` from the Pinocchio
-        model, every law), and uses numpy otherwise. ``"fused"`` (URDF arms in pose
+        model; not the adaptive law), and uses numpy otherwise. ``"fused"`` (URDF arms in pose
         rows, not the adaptive law: the fewest Pinocchio calls plus one compiled call for
         the laws) is the compiled path's Pinocchio-checked twin. All compute the same
         equations.

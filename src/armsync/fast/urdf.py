@@ -7,8 +7,9 @@ on the arm's own Pinocchio data, equal to Pinocchio's calls to 1e-12), and this 
 compiles the result, as :mod:`armsync.fast.planar2` does for two-link arms, with the same
 entry points and arguments. The arms are :class:`~armsync.models.urdf_terms.UrdfArrays`:
 every URDF arm of a size has the same compiled type, so one compile serves every pair of
-arms of those sizes. The adaptive law's regressor is
-:func:`armsync.models.chain_regressor.slotine_li_regressor` (Pinocchio's, to 1e-12).
+arms of those sizes. Not the adaptive law: its compiled regressor
+(:func:`armsync.models.chain_regressor.slotine_li_regressor`, Pinocchio's to 1e-12) made
+the cold compile ten times longer (below).
 """
 
 from __future__ import annotations
@@ -32,7 +33,10 @@ def _signed(c, q):  # noqa: ANN001, ANN202
     return measure, jacobian_det(J)
 
 
-_LOOP = make_loop(U.kinematics, U.terms, U.joint_terms, U.singularity, regressor=U.regressor,
+# The adaptive law's regressor (:func:`armsync.models.urdf_terms.regressor`, Pinocchio's to 1e-12)
+# is not composed in: inlined into every entry point it took the cold compile of the
+# sampled loop from about 70 s to 810 s. URDF arms with law = "adaptive" run numpy.
+_LOOP = make_loop(U.kinematics, U.terms, U.joint_terms, U.singularity, regressor=None,
                   plant_accel=U.accel, arrays=True, signed_singularity=_signed)
 _rhs, _signals_at, _sampled = _LOOP.rhs, _LOOP.signals_at, _LOOP.sampled_loop
 _recorded = _LOOP.recorded_loop
