@@ -190,6 +190,8 @@ def targets() -> list[tuple[str, str, str, str]]:
     for name in ("paper", "ur5-to-ur10", "ur5-to-panda", "so101-to-ur5"):
         sc = armsync.load_scenario(name)
         for source in SOURCES:
+            if source == "rodriguez-nijmeijer":  # refused: it needs the leader's torque
+                continue
             try:
                 s = dataclasses.replace(sc, follower_control=dataclasses.replace(
                     sc.follower_control, velocity_source=source))
@@ -199,7 +201,8 @@ def targets() -> list[tuple[str, str, str, str]]:
                 print(f"  {name}/{source}: {exc}", file=sys.stderr)
     exact = [k for k, v in worst_all.items() if v <= 1e-9]
     off = ", ".join(f"{k} {v:.1e}" for k, v in worst_all.items() if not v <= 1e-9)
-    rows.append(("SyncController vs a sampled run's torques, every source x (paper, "
+    rows.append(("SyncController vs a sampled run's torques, every source (rodriguez-"
+                 "nijmeijer refused: it needs the leader's torque) x (paper, "
                  "ur5-to-ur10, ur5-to-panda, so101-to-ur5)", "exact for the virtual "
                  "manipulator only", "<= 1e-9 relative",
                  f"{len(exact)} of {len(worst_all)} pairs <= 1e-9" + (f"; off: {off}" if off
@@ -211,9 +214,11 @@ def torque_gap(sc: armsync.Scenario, t_end: float = 1.0) -> float:
     """Worst relative difference of SyncController.command's torque and a sampled run's."""
     sc, res = measured_run(sc, t_end)
     ctrl = SyncController(sc)
+    oracle = sc.follower_control.velocity_source == "oracle"  # it is given the true dx_m
     worst = 0.0
     for k in range(len(res.t)):
-        out = ctrl.command(float(res.t[k]), res["q_m"][k], res["q"][k], res["dq"][k])
+        out = ctrl.command(float(res.t[k]), res["q_m"][k], res["q"][k], res["dq"][k],
+                           res["dx_m"][k] if oracle else None)
         ref = res["tau"][k]
         worst = max(worst, float(np.max(np.abs(out - ref)) / max(float(np.max(np.abs(ref))),
                                                                  1e-300)))

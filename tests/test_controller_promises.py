@@ -139,7 +139,8 @@ def test_the_urdf_controller_keeps_the_same_promises(kind: str) -> None:
     bad = q.copy()
     bad[2] = np.nan
     tau = ctrl.command(0.025, None, bad, np.full(6, np.inf))
-    np.testing.assert_allclose(tau, sc.follower.gravity(q), rtol=1e-9)
+    g = sc.follower.gravity(q)  # numba: the compiled chain's, Pinocchio's to round-off
+    np.testing.assert_allclose(tau, g, rtol=1e-9, atol=1e-12 * np.max(np.abs(g)))
     with pytest.raises(ControllerInputError, match="^q: expected 6 numbers"):
         ctrl.command(0.026, None, q[:5], dq)
 

@@ -138,6 +138,38 @@ def test_models_and_control_import_nothing_above_them() -> None:
             assert not [t for t in targets if t.startswith(above)], (m, targets)
 
 
+def _callers(name: str) -> set[str]:
+    """The source files that call a function named ``name`` (by its bare or dotted name)."""
+    files = set()
+    for path in SRC.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call):
+                f = node.func
+                called = f.id if isinstance(f, ast.Name) else getattr(f, "attr", None)
+                if called == name:
+                    files.add(str(path.relative_to(SRC)))
+    return files
+
+
+#: Where the follower side may be assembled (issue 24: once), per piece of the assembly.
+ASSEMBLY = {
+    "sync_law": {"control/sync.py"},  # the virtual manipulator and (21)-(28)
+    "reference_law": {"control/sync.py"},  # (21)-(28) on any source's reference
+    "follower_law": {"control/sync.py"},
+    "nullspace_completion": {"control/sync.py"},  # a redundant follower's null space (28)
+    "make_side": {"control/sync.py", "fast/pose.py"},  # the fused path: other terms only
+    # the follower's, in control/sync.py; the leader's tracker, once, in the loop; the
+    # model inspection of opspace_terms (analysis and the leader's numpy API)
+    "opspace_from_joint": {"control/sync.py", "engines/loop.py", "opspace.py"},
+}
+
+
+@pytest.mark.parametrize("name", sorted(ASSEMBLY))
+def test_the_follower_side_is_assembled_once(name: str) -> None:
+    """A second assembly of the follower side (a new caller of its pieces) fails here."""
+    assert _callers(name) == ASSEMBLY[name]
+
+
 def test_no_source_file_is_over_the_ceiling() -> None:
     sizes = {str(p.relative_to(SRC)): len(p.read_text().splitlines()) for p in SRC.rglob("*.py")}
     assert {k: v for k, v in sizes.items() if v > MAX_LINES} == {}

@@ -117,7 +117,7 @@ def test_so101_recorded_leader_drives_the_ur5() -> None:
 def test_the_task_space_closed_loop_of_a_redundant_follower_is_the_papers(
         panda: PinocchioArm) -> None:
     """With the null-space coupling added: M_x (ddx - ddy') + (C_x + F_x + K_d) s + K_p e = 0."""
-    from armsync.control.follower import with_posture
+    from armsync.control.follower import nullspace_completion
     from armsync.control.params import follower_params
     from armsync.control.sync import sync_law
 
@@ -133,7 +133,7 @@ def test_the_task_space_closed_loop_of_a_redundant_follower_is_the_papers(
     z = np.full(6, 0.01)
     tau, _, _, _, _, e, s, _, ddy = sync_law(P, q_v, z, x_m, x_v, J_v, x, J @ dq, J, M_x, C_x,
                                              F_x, g_x, np.zeros(6))
-    tau = with_posture(P, tau, J, J_bar, dJ, M_x, C, F, q, dq, g)
+    tau = nullspace_completion(P, tau, J, J_bar, dJ, M_x, C, F, q, dq, g)
     ddq = joint_acceleration(arm, q, dq, tau)
     ddx = J @ ddq + dJ @ dq
     resid = M_x @ (ddx - ddy) + (C_x + F_x) @ s + P["K_d"] @ s + P["K_p"] @ e

@@ -2,7 +2,7 @@ r"""Leader-velocity sources for the follower: the alternatives to the virtual ma
 
 Each source turns the measured leader position ``x_m = d_m(q_m)`` (sampled every ``h``
 seconds) into a reference ``(x_ref, v_ref, a_ref)`` for the follower law
-:func:`armsync.control.follower.reference_follower_torque`. Gains follow one stated rule
+:func:`armsync.control.sync.reference_law`. Gains follow one stated rule
 (:func:`bandwidth_of`): every filter gets the virtual manipulator's natural frequency
 ``omega = sqrt(L2_m)`` (1 rad/s in the paper), so the comparison is at equal bandwidth.
 

@@ -35,31 +35,18 @@ References
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import Any
 
-import numpy as np
 from numba.extending import register_jitable
 
-from armsync.config import FollowerGains, VirtualGains
 from armsync.linalg import add, mm, mtv, mv, scale, sub
-from armsync.models.base import ArmModel, Array
-from armsync.opspace import is_square, joint_torque, nullspace_torque, opspace_terms
+from armsync.models.base import Array
+from armsync.opspace import nullspace_torque
 
 #: Codes of the follower laws inside compiled code (``FollowerControl.law`` names them).
 PAPER, VIRTUAL_FF, ORACLE_FF, ADAPTIVE = 0, 1, 2, 3
 LAW_CODES = {"paper": PAPER, "virtual-ff": VIRTUAL_FF, "oracle-ff": ORACLE_FF,
              "adaptive": ADAPTIVE}
-
-
-class FollowerOutput(NamedTuple):
-    """Command and diagnostics of the follower law at one instant."""
-
-    tau: Array
-    x: Array
-    dx: Array
-    e: Array
-    de: Array
-    s: Array
 
 
 @register_jitable
@@ -116,26 +103,17 @@ def posture_torque(q: Array, dq: Array, g: Array, posture: Array, K: float, D: f
 
 
 @register_jitable
-def with_posture(P: Any, tau: Array, J: Array, J_inv: Array, dJ: Array, M_x: Array,
-                 C: Array, F: Array, q: Array, dq: Array, g: Array) -> Array:
-    """``tau`` of (28) completed for a redundant follower (pure, compiled; issue 15).
-
-    ``J`` wide (``n > m``, ``J_inv`` = ``Jbar``): the task-space dynamics of the arm are
-    ``M_x ddx + C_x dx + F_x dx + g_x + [Jbar^T (C + F) - M_x dJ] v_N = J^T``-force, with the
-    null-space velocity ``v_N = dq - Jbar J dq``; (28) holds the first four, so that
-    coupling is added (``F`` only with ``use_F``), which makes the task-space closed loop
-    that of the paper, (29). Then the posture of :func:`posture_torque` acts through
-    ``(I - J^T Jbar^T)``. ``J`` square: ``tau`` itself.
-    """
-    if is_square(J):
-        return tau
-    return nullspace_completion(P, tau, J, J_inv, dJ, M_x, C, F, q, dq, g)
-
-
-@register_jitable
 def nullspace_completion(P: Any, tau: Array, J: Array, J_inv: Array, dJ: Array, M_x: Array,
                          C: Array, F: Array, q: Array, dq: Array, g: Array) -> Array:
-    """The redundant-follower part of :func:`with_posture` (``J`` wide; pure, compiled)."""
+    """``tau`` of (28) completed for a redundant follower (``J`` wide; pure, compiled).
+
+    ``J_inv`` = ``Jbar``: the task-space dynamics of the arm are ``M_x ddx + C_x dx + F_x dx
+    + g_x + [Jbar^T (C + F) - M_x dJ] v_N = J^T``-force, with the null-space velocity
+    ``v_N = dq - Jbar J dq``; (28) holds the first four, so that coupling is added (``F``
+    only with ``use_F``), which makes the task-space closed loop that of the paper, (29).
+    Then the posture of :func:`posture_torque` acts through ``(I - J^T Jbar^T)``
+    (:func:`armsync.control.sync.make_posture` applies it to wide ``J`` only).
+    """
     v_N = sub(dq, mv(J_inv, mv(J, dq)))
     CF = add(C, F) if P["use_F"] else C
     coupling = sub(mtv(J_inv, mv(CF, v_N)), mv(M_x, mv(dJ, v_N)))
@@ -170,42 +148,3 @@ def reach_annulus(model: object, margin: float) -> tuple[float, float]:
     if margin <= 0 or not isinstance(model, Planar2):
         return 0.0, math.inf
     return abs(model.a1 - model.a2) + margin, model.a1 + model.a2 - margin
-
-
-def follower_torque(
-    model: ArmModel, gains: FollowerGains, virtual_gains: VirtualGains,
-    q: Array, dq: Array, x_v: Array, dx_v: Array, e_v: Array, z: Array,
-    v_ff: Array | None = None, dls_threshold: float = 0.0,
-) -> FollowerOutput:
-    """Joint torques of the follower law (28) for any :class:`ArmModel`.
-
-    ``v_ff`` is the feed-forward velocity of the ``"virtual-ff"``/``"oracle-ff"`` laws
-    (``dx_v`` or the true ``dx_m``); it must be ``None`` for the paper's law. Calls
-    :func:`reference_acceleration` and :func:`follower_law`.
-    """
-    law = PAPER if v_ff is None else ORACLE_FF
-    a_ref = reference_acceleration(e_v, z, dx_v, np.zeros_like(dx_v) if v_ff is None else v_ff,
-                                   virtual_gains.L1, virtual_gains.L2, law)
-    return reference_follower_torque(model, gains, q, dq, x_v, dx_v, a_ref, dls_threshold)
-
-
-def reference_follower_torque(
-    model: ArmModel, gains: FollowerGains, q: Array, dq: Array, x_ref: Array, v_ref: Array,
-    a_ref: Array, dls_threshold: float = 0.0,
-) -> FollowerOutput:
-    """:func:`follower_law` for any :class:`ArmModel` with a reference ``(x, v, a)``.
-
-    Raises
-    ------
-    ValueError
-        For a redundant arm (``n > m``): its torque needs the null-space terms of
-        :func:`with_posture` and the scenario's gains (:class:`armsync.SyncController`).
-    """
-    op = opspace_terms(model, q, dq, dls_threshold)
-    if op.J.shape[0] != op.J.shape[1]:
-        raise ValueError(f"a redundant follower ({op.J.shape[1]} joints, {op.J.shape[0]} "
-                         "coordinates) needs its null-space terms: use SyncController")
-    tau_x, e, de, s, _, _ = follower_law(op.x, op.dx, op.M_x, op.C_x, op.F_x, op.g_x, x_ref, v_ref,
-                                   a_ref, gains.Lambda, gains.K_p, gains.K_d,
-                                   gains.friction_model == "model")
-    return FollowerOutput(joint_torque(op.J, tau_x), op.x, op.dx, e, de, s)

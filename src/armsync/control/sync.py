@@ -120,7 +120,8 @@ def make_reference_side(dynamics: Callable[..., Any]) -> Callable[..., Any]:
 def make_posture(vec: Callable[..., Any]) -> Callable[..., Any]:
     """``posture(P, tau, J, J_inv, dJ, M_x, C, F, q, dq, g)``: a redundant follower's torque.
 
-    :func:`~armsync.control.follower.with_posture` with both branches through ``vec``
+    ``tau`` of (28) completed for a redundant follower (:func:`~armsync.control.follower.
+    nullspace_completion`; ``J`` square: ``tau`` itself), both branches through ``vec``
     (:func:`~armsync.linalg.as_array`: the square and the redundant branch give one type
     in compiled code whose Jacobians are arrays of any size; :func:`~armsync.linalg.same`:
     the laws' own type, tuples for the unrolled two-link code).
@@ -129,7 +130,7 @@ def make_posture(vec: Callable[..., Any]) -> Callable[..., Any]:
     @register_jitable
     def posture(P: Any, tau: Array, J: Array, J_inv: Array, dJ: Array, M_x: Array,
                 C: Array, F: Array, q: Array, dq: Array, g: Array) -> Array:
-        if is_square(J):  # :func:`~armsync.control.follower.with_posture`
+        if is_square(J):
             return vec(tau)
         return vec(nullspace_completion(P, tau, J, J_inv, dJ, M_x, C, F, q, dq, g))
 
