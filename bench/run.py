@@ -188,7 +188,7 @@ def targets() -> list[tuple[str, str, str, str]]:
                  "p99 period <= 1.2 ms, < 0.1 % missed", live_udp("so101-to-ur5", 60.0)))
     worst_all: dict[str, float] = {}
     for name in ("paper", "ur5-to-ur10", "ur5-to-panda", "so101-to-ur5"):
-        sc = armsync.load_scenario(name)
+        sc = _replace(armsync.load_scenario(name), mode="sampled")  # what a source needs
         for source in SOURCES:
             if source == "rodriguez-nijmeijer":  # refused: it needs the leader's torque
                 continue
