@@ -20,7 +20,7 @@ import pytest
 from armsync.models import chain as kc
 from armsync.models.chain import Chain, chain_of
 from armsync.models.pinocchio_arm import PinocchioArm
-from armsync.scenario import load_scenario
+from tests.chain_models import loaded_arm, scenario_arm, tree_model
 
 #: Agreement with Pinocchio, relative to the largest entry (absolute for O(1) values).
 TOL = 1e-12
@@ -91,69 +91,20 @@ def c_chain_sizes(ch):  # noqa: ANN001, ANN201
 
 
 # -- models -----------------------------------------------------------------------------
+def hand_model() -> Any:
+    """:func:`tests.chain_models.tree_model` (seed 11, armature up to 0.1)."""
+    return tree_model(11, 0.1)
+
+
 def frame_id(arm: PinocchioArm) -> int:
-    """The arm's frame, as PinocchioArm resolves it (a body when a joint shares the name)."""
-    try:
-        return int(arm.model.getFrameId(arm.frame))
-    except ValueError:
-        return int(arm.model.getFrameId(arm.frame, pin.FrameType.BODY))
-
-
-@functools.cache
-def scenario_arm(name: str, side: str) -> PinocchioArm:
-    arm = getattr(load_scenario(name), side)
-    assert isinstance(arm, PinocchioArm)
-    return arm
-
-
-@functools.cache
-def loaded_arm() -> PinocchioArm:
-    return PinocchioArm(urdf="ur5", frame="tool0", mass_scale=1.3, payload_mass=2.0,
-                        payload_com=(0.0, 0.0, 0.05), payload_inertia=(0.01, 0.01, 0.02))
+    """The arm's frame, as PinocchioArm resolves it."""
+    return arm.frame_id
 
 
 @functools.cache
 def fingers_arm() -> PinocchioArm:
     """The Panda with its two prismatic finger joints (the scenarios lock them)."""
     return PinocchioArm(urdf="panda", frame="panda_hand_tcp")
-
-
-def _placement(rng: np.random.Generator, scale: float = 0.3) -> Any:
-    return pin.SE3(pin.rpy.rpyToMatrix(*rng.uniform(-np.pi, np.pi, 3)),
-                   rng.normal(0.0, scale, 3))
-
-
-def _inertia(rng: np.random.Generator) -> Any:
-    A = rng.normal(0.0, 0.2, (3, 3))
-    return pin.Inertia(float(rng.uniform(0.5, 3.0)), rng.normal(0.0, 0.1, 3),
-                       A @ A.T + 0.01 * np.eye(3))
-
-
-def _unit(v: list[float]) -> np.ndarray:
-    a = np.array(v, dtype=float)
-    return a / np.linalg.norm(a)
-
-
-@functools.cache
-def hand_model() -> Any:
-    """A tree: 1 RevoluteUnaligned -> 2 PrismaticUnaligned -> 3 RX -> 4 PY, and
-    1 -> 5 RZ -> 6 RevoluteUnaligned; armature, oblique gravity, frames on 6 and 4."""
-    rng = np.random.default_rng(11)
-    model = pin.Model()
-    model.gravity.linear = np.array([0.4, -1.3, -9.6])
-    joints = [(0, pin.JointModelRevoluteUnaligned(_unit([1.0, -2.0, 0.5])), "ru1"),
-              (1, pin.JointModelPrismaticUnaligned(_unit([0.3, 0.4, -1.0])), "pu2"),
-              (2, pin.JointModelRX(), "rx3"),
-              (3, pin.JointModelPY(), "py4"),
-              (1, pin.JointModelRZ(), "rz5"),
-              (5, pin.JointModelRevoluteUnaligned(_unit([-0.2, 1.0, 0.7])), "ru6")]
-    for parent, joint, name in joints:
-        jid = model.addJoint(parent, joint, _placement(rng), name)
-        model.appendBodyToJoint(jid, _inertia(rng), pin.SE3.Identity())
-    model.armature = rng.uniform(0.01, 0.1, model.nv)
-    model.addFrame(pin.Frame("tool6", 6, _placement(rng), pin.FrameType.OP_FRAME))
-    model.addFrame(pin.Frame("tool4", 4, _placement(rng), pin.FrameType.OP_FRAME))
-    return model
 
 
 def _cases() -> dict[str, Callable[[], tuple[Any, int]]]:

@@ -22,8 +22,7 @@ import pytest
 from armsync.models import chain as kc
 from armsync.models.chain import chain_of
 from armsync.models.chain_aba import aba
-from armsync.models.pinocchio_arm import PinocchioArm
-from armsync.scenario import load_scenario
+from tests.chain_models import loaded_arm, scenario_arm, tree_model
 
 #: Agreement with ``pin.aba``, relative to the largest entry (absolute for O(1) values).
 TOL = 1e-12
@@ -50,26 +49,15 @@ def c_rnea(ch, q, dq, ddq):  # noqa: ANN001, ANN201
 
 
 # -- models -----------------------------------------------------------------------------
-def frame_id(arm: PinocchioArm) -> int:
-    """The arm's frame, as PinocchioArm resolves it (a body when a joint shares the name)."""
-    try:
-        return int(arm.model.getFrameId(arm.frame))
-    except ValueError:
-        return int(arm.model.getFrameId(arm.frame, pin.FrameType.BODY))
-
-
 @functools.cache
 def scenario_case(name: str, side: str) -> tuple[Any, int]:
-    arm = getattr(load_scenario(name), side)
-    assert isinstance(arm, PinocchioArm)
-    return arm.model, frame_id(arm)
+    arm = scenario_arm(name, side)
+    return arm.model, arm.frame_id
 
 
 @functools.cache
 def loaded_case() -> tuple[Any, int]:
-    arm = PinocchioArm(urdf="ur5", frame="tool0", mass_scale=1.3, payload_mass=2.0,
-                       payload_com=(0.0, 0.0, 0.05), payload_inertia=(0.01, 0.01, 0.02))
-    return arm.model, frame_id(arm)
+    return loaded_arm().model, loaded_arm().frame_id
 
 
 @functools.cache
@@ -81,40 +69,9 @@ def ur10_armature_case() -> tuple[Any, int]:
     return model, fid
 
 
-def _placement(rng: np.random.Generator, scale: float = 0.3) -> Any:
-    return pin.SE3(pin.rpy.rpyToMatrix(*rng.uniform(-np.pi, np.pi, 3)),
-                   rng.normal(0.0, scale, 3))
-
-
-def _inertia(rng: np.random.Generator) -> Any:
-    A = rng.normal(0.0, 0.2, (3, 3))
-    return pin.Inertia(float(rng.uniform(0.5, 3.0)), rng.normal(0.0, 0.1, 3),
-                       A @ A.T + 0.01 * np.eye(3))
-
-
-def _unit(v: list[float]) -> np.ndarray:
-    a = np.array(v, dtype=float)
-    return a / np.linalg.norm(a)
-
-
-@functools.cache
 def tree_case() -> tuple[Any, int]:
-    """A tree: 1 RevoluteUnaligned -> 2 PrismaticUnaligned -> 3 RX -> 4 PY, and
-    1 -> 5 RZ -> 6 RevoluteUnaligned; armature 0.01 .. 0.5, oblique gravity."""
-    rng = np.random.default_rng(17)
-    model = pin.Model()
-    model.gravity.linear = np.array([0.4, -1.3, -9.6])
-    joints = [(0, pin.JointModelRevoluteUnaligned(_unit([1.0, -2.0, 0.5])), "ru1"),
-              (1, pin.JointModelPrismaticUnaligned(_unit([0.3, 0.4, -1.0])), "pu2"),
-              (2, pin.JointModelRX(), "rx3"),
-              (3, pin.JointModelPY(), "py4"),
-              (1, pin.JointModelRZ(), "rz5"),
-              (5, pin.JointModelRevoluteUnaligned(_unit([-0.2, 1.0, 0.7])), "ru6")]
-    for parent, joint, name in joints:
-        jid = model.addJoint(parent, joint, _placement(rng), name)
-        model.appendBodyToJoint(jid, _inertia(rng), pin.SE3.Identity())
-    model.armature = rng.uniform(0.01, 0.5, model.nv)
-    model.addFrame(pin.Frame("tool6", 6, _placement(rng), pin.FrameType.OP_FRAME))
+    """:func:`tests.chain_models.tree_model` (seed 17, armature up to 0.5), at ``tool6``."""
+    model = tree_model(17, 0.5)
     return model, int(model.getFrameId("tool6"))
 
 

@@ -11,7 +11,6 @@ oracles: :func:`armsync.models.pinocchio_dynamics.slotine_li_regressor` (Pinocch
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -22,9 +21,8 @@ import pytest
 
 from armsync.models import chain_regressor as cr
 from armsync.models.chain_data import chain_of
-from armsync.models.pinocchio_arm import PinocchioArm
 from armsync.models.pinocchio_dynamics import dynamic_parameters, slotine_li_regressor
-from armsync.scenario import load_scenario
+from tests.chain_models import loaded_arm, scenario_arm, tree_model
 
 #: Agreement of the regressors with Pinocchio's, relative to the Frobenius norm.
 TOL = 1e-12
@@ -46,47 +44,9 @@ def c_joint_torque(ch, q, dq, ddq):  # noqa: ANN001, ANN201
 
 
 # -- models -----------------------------------------------------------------------------
-@functools.cache
-def scenario_arm(name: str, side: str) -> PinocchioArm:
-    arm = getattr(load_scenario(name), side)
-    assert isinstance(arm, PinocchioArm)
-    return arm
-
-
-@functools.cache
-def loaded_arm() -> PinocchioArm:
-    return PinocchioArm(urdf="ur5", frame="tool0", mass_scale=1.3, payload_mass=2.0,
-                        payload_com=(0.0, 0.0, 0.05), payload_inertia=(0.01, 0.01, 0.02))
-
-
-def _unit(v: list[float]) -> np.ndarray:
-    a = np.array(v, dtype=float)
-    return a / np.linalg.norm(a)
-
-
-@functools.cache
-def tree_model() -> Any:
-    """1 RevoluteUnaligned -> 2 PrismaticUnaligned -> 3 RX -> 4 PY, and 1 -> 5 RZ -> 6
-    RevoluteUnaligned; random placements and inertias, armature, oblique gravity."""
-    rng = np.random.default_rng(17)
-    model = pin.Model()
-    model.gravity.linear = np.array([0.4, -1.3, -9.6])
-    joints = [(0, pin.JointModelRevoluteUnaligned(_unit([1.0, -2.0, 0.5])), "ru1"),
-              (1, pin.JointModelPrismaticUnaligned(_unit([0.3, 0.4, -1.0])), "pu2"),
-              (2, pin.JointModelRX(), "rx3"),
-              (3, pin.JointModelPY(), "py4"),
-              (1, pin.JointModelRZ(), "rz5"),
-              (5, pin.JointModelRevoluteUnaligned(_unit([-0.2, 1.0, 0.7])), "ru6")]
-    for parent, joint, name in joints:
-        placement = pin.SE3(pin.rpy.rpyToMatrix(*rng.uniform(-np.pi, np.pi, 3)),
-                            rng.normal(0.0, 0.3, 3))
-        jid = model.addJoint(parent, joint, placement, name)
-        A = rng.normal(0.0, 0.2, (3, 3))
-        body = pin.Inertia(float(rng.uniform(0.5, 3.0)), rng.normal(0.0, 0.1, 3),
-                           A @ A.T + 0.01 * np.eye(3))
-        model.appendBodyToJoint(jid, body, pin.SE3.Identity())
-    model.armature = rng.uniform(0.01, 0.1, model.nv)
-    return model
+def tree() -> Any:
+    """:func:`tests.chain_models.tree_model` (seed 17, armature up to 0.1)."""
+    return tree_model(17, 0.1)
 
 
 def _cases() -> dict[str, Callable[[], tuple[Any, int]]]:
@@ -99,7 +59,7 @@ def _cases() -> dict[str, Callable[[], tuple[Any, int]]]:
             return arm.model, arm.frame_id
         cases[f"{name}:{side}"] = case
     cases["ur5-mass-scale-payload"] = lambda: (loaded_arm().model, loaded_arm().frame_id)
-    cases["tree"] = lambda: (tree_model(), 0)
+    cases["tree"] = lambda: (tree(), 0)
     return cases
 
 
