@@ -6,9 +6,16 @@ import dataclasses
 
 import numpy as np
 import pytest
+from scipy.linalg import expm
 
 import armsync
-from armsync.analysis.bounds import predict_virtual_error, virtual_error_bound
+from armsync.analysis.bounds import (
+    GRID_PER_S,
+    H_HORIZON_TIME_CONSTANTS,
+    impulse_response_l1,
+    predict_virtual_error,
+    virtual_error_bound,
+)
 from armsync.analysis.metrics import compute_metrics
 from armsync.config import Scenario
 from armsync.opspace import opspace_terms
@@ -77,6 +84,33 @@ def test_virtual_error_stays_inside_the_derived_bound(paper: Scenario,
     t = np.linspace(0, 80, 800_001)
     h = 2 / np.sqrt(3) * np.exp(-t / 2) * np.abs(np.sin(np.sqrt(3) * t / 2))
     assert bound.h_l1 == pytest.approx(np.trapezoid(h, t), rel=1e-6)
+
+
+def _h_l1_one_step_at_a_time(L1: np.ndarray, L2: np.ndarray) -> float:
+    """``||h||_1`` as first written: one step of ``expm(Av dt)`` and one SVD per sample."""
+    n = L1.shape[0]
+    Av = np.block([[np.zeros((n, n)), np.eye(n)], [-L2, -L1]])
+    slowest = 1.0 / float(np.min(-np.real(np.linalg.eigvals(Av))))
+    dt = min(1.0 / GRID_PER_S, slowest / 100.0)
+    step, X = expm(Av * dt), np.vstack([np.zeros((n, n)), np.eye(n)])
+    norms = []
+    for _ in range(int(H_HORIZON_TIME_CONSTANTS * slowest / dt) + 1):
+        norms.append(np.linalg.norm(X[:n], 2))
+        X = step @ X
+    return float(np.trapezoid(norms, dx=dt))
+
+
+@pytest.mark.parametrize(("L1", "L2"), [
+    (20.0 * np.eye(2), 100.0 * np.eye(2)),  # critical damping: Av is defective
+    (np.array([[20.0, 3.0], [3.0, 18.0]]), np.array([[100.0, 10.0], [10.0, 90.0]])),  # coupled
+])
+def test_impulse_response_l1_equals_the_step_by_step_sum(paper: Scenario, L1: np.ndarray,
+                                                         L2: np.ndarray) -> None:
+    """The batched powers and SVDs give the sum of the loop (6001 samples here)."""
+    sc = dataclasses.replace(paper, virtual=dataclasses.replace(paper.virtual, L1=L1, L2=L2))
+    ref = _h_l1_one_step_at_a_time(L1, L2)
+    assert impulse_response_l1(sc) == pytest.approx(ref, rel=1e-12, abs=0)  # measured 1e-14
+    assert ref == pytest.approx(0.01, rel=0.3)  # critical: int t e^(-10 t) dt = 1/100 exactly
 
 
 def test_follower_closed_loop_satisfies_27_28(paper: Scenario, paper_continuous: Result) -> None:

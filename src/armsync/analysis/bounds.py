@@ -88,19 +88,26 @@ def predict_virtual_error(sc: Scenario, t: Array) -> Array:
 
 
 def impulse_response_l1(sc: Scenario) -> float:
-    """``||h||_1 = int_0^inf ||h(t)||_2 dt`` for ``h`` of ``(s^2 I + s L1 + L2)^-1``."""
+    """``||h||_1 = int_0^inf ||h(t)||_2 dt`` for ``h`` of ``(s^2 I + s L1 + L2)^-1``.
+
+    ``h(k dt)`` is the first block of ``expm(Av dt)^k [0; I]``; the powers are built by
+    doubling (each pass appends ``step^(2^m)`` times the ones so far) and their spectral
+    norms taken in one batched SVD. No eigendecomposition: a defective ``Av`` (critical
+    damping, ``L1^2 = 4 L2``) is as exact as any other.
+    """
     n = sc.leader.n
     L1, L2 = sc.virtual.L1, sc.virtual.L2
     Av = np.block([[np.zeros((n, n)), np.eye(n)], [-L2, -L1]])
     slowest = 1.0 / float(np.min(-np.real(np.linalg.eigvals(Av))))
     t_max = H_HORIZON_TIME_CONSTANTS * slowest
     dt = min(1.0 / GRID_PER_S, slowest / 100.0)
-    step = expm(Av * dt)
-    X = np.vstack([np.zeros((n, n)), np.eye(n)])  # impulse enters the second block
-    norms = []
-    for _ in range(int(t_max / dt) + 1):
-        norms.append(np.linalg.norm(X[:n], 2))
-        X = step @ X
+    count = int(t_max / dt) + 1
+    X = np.vstack([np.zeros((n, n)), np.eye(n)])[None]  # impulse enters the second block
+    power = expm(Av * dt)  # step^(2^m) at pass m
+    while X.shape[0] < count:
+        X = np.concatenate([X, power @ X])  # X[k] = step^k [0; I], k < 2^(m+1)
+        power = power @ power
+    norms = np.linalg.norm(X[:count, :n], 2, axis=(1, 2))  # largest singular values
     return float(np.trapezoid(norms, dx=dt))
 
 

@@ -42,8 +42,8 @@ import numpy as np
 from armsync.config_control import FEEDFORWARD
 from armsync.control.adaptive import adaptation_rate, adaptive_torque, joint_reference
 from armsync.control.follower import reference_acceleration
-from armsync.control.mapping import map_reference
 from armsync.control.params import dynamic_parameters, follower_params
+from armsync.control.sync import reference_law
 from armsync.models.base import Array, arm_regressor
 from armsync.opspace import opspace_terms
 from armsync.result import Result
@@ -87,7 +87,6 @@ def lyapunov_along(result: Result) -> LyapunovSeries:
             - 0.5 * _quad(L1, z, e_v) - np.sum((e_v + 0.5 * z) * dx_m, 1))  # (14)
     ff = fc.law if fc.law != "adaptive" else FEEDFORWARD[fc.adaptation.feedforward]
     v_ff = (np.zeros_like(dx_m) if ff == "paper" else dx_v if ff == "virtual-ff" else dx_m)
-    dy_v = result["dx"] - s  # the reference velocity, from the recorded s of Eq. 26
     P = follower_params(sc)[0]
     theta_plant = dynamic_parameters(sc.follower)[0]
     theta_hat = result.signals.get("theta_hat")
@@ -98,10 +97,11 @@ def lyapunov_along(result: Result) -> LyapunovSeries:
         q, dq = result["q"][k], result["dq"][k]
         op = opspace_terms(sc.follower, q, dq)
         sk, ek = s[k], e[k]
-        _, dxv_k, a_ref = map_reference(P, result["x_v"][k], dx_v[k], reference_acceleration(
-            e_v[k], z[k], dx_v[k], dx_m[k], L1, L2, P["ref_law"]))  # [mapping], if any
-        dq_r, ddq_r = joint_reference(op.J_inv, sc.follower.jacobian_dot(q, dq), dy_v[k],
-                                      a_ref - fc.Lambda @ (result["dx"][k] - dxv_k))
+        # the reference the run's law formed at this sample: the law itself, not a copy
+        a_ref = reference_acceleration(e_v[k], z[k], dx_v[k], dx_m[k], L1, L2, P["ref_law"])
+        dy_v, ddy_v = reference_law(P, result["x_v"][k], dx_v[k], a_ref, result["x"][k],
+                                    result["dx"][k], op.J, op.M_x, op.C_x, op.F_x, op.g_x)[3:]
+        dq_r, ddq_r = joint_reference(op.J_inv, sc.follower.jacobian_dot(q, dq), dy_v, ddy_v)
         Y, known = arm_regressor(sc.follower, q, dq, dq_r, ddq_r)
         s_q = op.J_inv @ sk
         tau_true = adaptive_torque(Y, known, theta_plant, op.J, fc.K_d, fc.K_p, sk, ek)

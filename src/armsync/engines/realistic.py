@@ -39,6 +39,9 @@ from armsync.engines.realistic_loop import (
     ENGINE_WARNING,
     HARDWARE_SIGNALS,
     NON_FINITE_COMMAND,
+    EngineViews,
+    Feed,
+    Records,
     python_realistic,
     settings_dtype,
 )
@@ -61,12 +64,8 @@ from armsync.result import SIGNALS, Failure, row_width, signal_width
 
 __all__ = ["HARDWARE_SIGNALS", "run"]
 
-#: The encoders' ring buffers: arrays beside the records (their length is set by the delay).
-BUFFERS = ("Bm", "Bf")
-
-
-def _records(sc: Scenario, y: Array) -> dict[str, Any]:
-    """Every record of the loop, fresh, for ``sc`` starting at ``y``."""
+def _records(sc: Scenario, y: Array) -> Records:
+    """Every record of the loop, fresh, for ``sc`` starting at ``y`` (the link's queue unset)."""
     st, ss, sf = sc.simulation, sc.sensors, sc.safety
     n, m, n_f = state_sizes(sc)
     q_m0, _, q_v0, z0, _, _ = split_sizes(y, n, m, n_f)
@@ -98,11 +97,10 @@ def _records(sc: Scenario, y: Array) -> dict[str, Any]:
     LS = np.zeros(1, link_dtype(n, m))
     LS["last_leader_t"], LS["x_link"] = math.nan, x_m0
     PF = follower_params(sc)
-    return {"PL": leader_params(sc), "PF": PF, "RS": RS,
-            "S": initial_virtual_state(PF, q_v0, z0), "W": new_watchdog(n, n_f=n_f), "ES": ES,
-            "LS": LS,
-            "SS": SS, "Em": enc[0], "Ef": enc[1], "Bm": sensor_buffer(n, capacity),
-            "Bf": sensor_buffer(n_f, capacity), "Am": drives[0], "Af": drives[1]}
+    return Records(PL=leader_params(sc), PF=PF, RS=RS, S=initial_virtual_state(PF, q_v0, z0),
+                   W=new_watchdog(n, n_f=n_f), ES=ES, LS=LS, SS=SS, Em=enc[0], Ef=enc[1],
+                   Bm=sensor_buffer(n, capacity), Bf=sensor_buffer(n_f, capacity),
+                   Am=drives[0], Af=drives[1])
 
 
 def run(sc: Scenario, signals: dict[str, Array], tick: Ticker | None = None
@@ -113,57 +111,58 @@ def run(sc: Scenario, signals: dict[str, Array], tick: Ticker | None = None
     y = initial_state(sc)
     q_m, dq_m, _, _, q, dq = (b.copy() for b in split_sizes(y, *state_sizes(sc)))
     R = _records(sc, y)
-    step = float(R["SS"][0]["step"])
-    q_m0, q0 = quantize(q_m, step), quantize(q, step)  # the readings before any arrives
+    F = _feed(sc, grid, R, q_m, q)
     rng = np.random.default_rng(sc.sensors.seed)
-    sf = sc.safety
-    nan_times = np.asarray(sf.fault_leader_nan_s, dtype=float)
-    gaps = np.asarray(sf.fault_leader_gap_s, dtype=float).reshape(-1, 2)
-    R["rec"], R["arrived"] = leader_samples(sc, grid)  # a recorded leader (else empty)
-    fields, R["LB"], R["LD"] = link_arrays(sc.link, sc.sensors.seed, st.sample_rate_hz, grid,
-                                           q_m0)
-    for name, value in fields.items():
-        R["LS"][name] = value
     rows = np.full((grid.size, len(SIGNALS) + len(HARDWARE_SIGNALS), row_width(sc)), np.nan)
     cond = np.full(grid.size, np.nan)
     backend = resolve_backend(sc, st.backend)
-    order = ("PL", "PF", "RS", "S", "W", "ES", "LS", "SS", "Em", "Ef", "Bm", "Bf", "Am", "Af")
     try:
         if backend == "numba" and sc.plant.backend == "ode":
             c_m, c, c_p = _compiled_arms(sc)
             ode_loop: Any = compiled_module(sc).realistic_ode_loop
-            filled, code, arm = ode_loop(
-                grid, rng, *(R[k] for k in order), c_m, c, c_m, c_p, q_m, dq_m, q, dq, q_m0, q0,
-                nan_times, gaps, R["rec"], R["arrived"], R["LB"], R["LD"], rows, cond)
+            filled, code, arm = ode_loop(grid, rng, R, F, c_m, c, c_m, c_p, q_m, dq_m, q, dq,
+                                         rows, cond)
             failure = None if code == 0 else _failure(sc, code, arm, float(grid[filled]))
-        elif backend == "numba" and sc.plant.backend == "mujoco" and R["RS"][0]["over"] == 1 \
+        elif backend == "numba" and sc.plant.backend == "mujoco" and R.RS[0]["over"] == 1 \
                 and sc.sensors.jitter_s == 0:
-            filled, failure = _engine_driven(sc, grid, rng, R, order, q_m, dq_m, q, dq, q_m0, q0,
-                                             nan_times, gaps, rows, cond,
+            filled, failure = _engine_driven(sc, grid, rng, R, F, q_m, dq_m, q, dq, rows, cond,
                                              tick or Ticker(None, st.t_end))
         else:
-            filled, failure = _python_driven(sc, backend, grid, rng, R, order, q_m, dq_m, q, dq,
-                                             q_m0, q0, nan_times, gaps, rows, cond,
-                                             tick or Ticker(None, st.t_end))
+            filled, failure = _python_driven(sc, backend, grid, rng, R, F, q_m, dq_m, q, dq,
+                                             rows, cond, tick or Ticker(None, st.t_end))
     except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: the samples recorded are kept
-        _to_signals(sc, rows, cond, signals)
-        if not sc.link.ideal:
-            signals["link_age_s"] = R["LD"][:, 2:3]
+        _to_signals(sc, rows, cond, F, signals)
         raise Interrupted(exc, recorded(rows)) from None
-    _to_signals(sc, rows, cond, signals)
-    if not sc.link.ideal:
-        signals["link_age_s"] = R["LD"][:, 2:3]
+    _to_signals(sc, rows, cond, F, signals)
     hardware = _hardware(R, filled, cond)
-    hardware.update(link_report(R["LS"][0]))
+    hardware.update(link_report(R.LS[0]))
     hardware["events"] += recording_events(sc).get("events", [])
     return filled, failure, hardware
 
 
-def _to_signals(sc: Scenario, rows: Array, cond: Array, signals: dict[str, Array]) -> None:
+def _feed(sc: Scenario, grid: Array, R: Records, q_m: Array, q: Array) -> Feed:
+    """What the run feeds the loop; the link's settings are written into ``R.LS``."""
+    step = float(R.SS[0]["step"])
+    q_m0, q0 = quantize(q_m, step), quantize(q, step)  # the readings before any arrives
+    sf = sc.safety
+    rec, arrived = leader_samples(sc, grid)  # a recorded leader (else empty)
+    fields, LB, LD = link_arrays(sc.link, sc.sensors.seed, sc.simulation.sample_rate_hz, grid,
+                                 q_m0)
+    for name, value in fields.items():
+        R.LS[name] = value
+    return Feed(q_m0=q_m0, q0=q0, nan_times=np.asarray(sf.fault_leader_nan_s, dtype=float),
+                gaps=np.asarray(sf.fault_leader_gap_s, dtype=float).reshape(-1, 2), rec=rec,
+                arrived=arrived, LB=LB, LD=LD)
+
+
+def _to_signals(sc: Scenario, rows: Array, cond: Array, F: Feed,
+                signals: dict[str, Array]) -> None:
     for i, name in enumerate((*SIGNALS, *HARDWARE_SIGNALS)):  # each its own width
         signals[name] = rows[:, i, :signal_width(name.removesuffix("_meas")
                                                  .removesuffix("_cmd"), sc)]
     signals["cond_J"] = cond[:, None]
+    if not sc.link.ideal:
+        signals["link_age_s"] = F.LD[:, 2:3]
 
 
 def _compiled_arms(sc: Scenario) -> tuple[Any, Any, Any]:
@@ -194,10 +193,9 @@ def _plants(sc: Scenario, q_m: Array, dq_m: Array, q: Array, dq: Array) -> list[
                                         ("follower", sc.follower, q, dq))]
 
 
-def _python_driven(sc: Scenario, backend: str, grid: Array, rng: Any, R: dict[str, Any],
-                   order: tuple[str, ...], q_m: Array, dq_m: Array, q: Array, dq: Array,
-                   q_m0: Array, q0: Array, nan_times: Array, gaps: Array, rows: Array,
-                   cond: Array, tick: Ticker) -> tuple[int, Failure | None]:
+def _python_driven(sc: Scenario, backend: str, grid: Array, rng: Any, R: Records, F: Feed,
+                   q_m: Array, dq_m: Array, q: Array, dq: Array, rows: Array, cond: Array,
+                   tick: Ticker) -> tuple[int, Failure | None]:
     """The loop with plant objects (MuJoCo, or any ODE plant) stepped from Python."""
     from armsync.plants import PlantInstability
 
@@ -205,31 +203,27 @@ def _python_driven(sc: Scenario, backend: str, grid: Array, rng: Any, R: dict[st
     plants = _plants(sc, q_m, dq_m, q, dq)
     if backend == "numba":
         c_m, c, _ = _compiled_arms(sc)
-        recs = [R[k] for k in order]
         fast = compiled_module(sc)
         period: Any = fast.realistic_tick
         sample: Any = fast.realistic_sample
     else:
         c_m, c = sc.leader, sc.controller_follower
-        recs = [R[k] if k in BUFFERS else R[k][0] for k in order]
         real = python_realistic(backend)
         period, sample = real.tick, real.sample_both
-    SS, Em, Ef, Bm, Bf = recs[7:12]
     D = np.zeros((10, n_f))
     held = [np.zeros(n), np.zeros(n_f)]
-    over = int(R["RS"][0]["over"])
+    over = int(R.RS[0]["over"])
     pm, pf = plants
-    rec, arrived = R["rec"], R["arrived"]
+    rec = F.rec
     if rec.shape[1]:  # a recorded leader has no plant
         plants = [pf]
-    sample(rng, SS, Em, Ef, Bm, Bf, float(grid[0]), pm.q, pm.dq, pf.q, pf.dq)
+    sample(rng, R, float(grid[0]), pm.q, pm.dq, pf.q, pf.dq)
     for k in range(grid.size):
         t = float(grid[k])
         tick(t)
         q_m, dq_m = (pm.q, pm.dq) if not rec.shape[1] else (rec[1, k], rec[2, k])
-        code, arm, lag, tau_m, tau = period(k, grid, rng, *recs, c_m, c, q_m, dq_m, pf.q,
-                                            pf.dq, q_m0, q0, nan_times, gaps, rec, arrived,
-                                            R["LB"], R["LD"], D, rows[k], cond[k:k + 1])
+        code, arm, lag, tau_m, tau = period(k, grid, rng, R, F, c_m, c, q_m, dq_m, pf.q, pf.dq,
+                                            D, rows[k], cond[k:k + 1])
         if code != 0:
             return k, _failure(sc, code, arm, t)
         if k == grid.size - 1:
@@ -244,17 +238,16 @@ def _python_driven(sc: Scenario, backend: str, grid: Array, rng: Any, R: dict[st
                     plant.step((tau_m, tau)[i], h_s - (lag if j == 0 else 0.0))
                     held[i] = (tau_m, tau)[i]
                 t_s = float(grid[k + 1]) if j == over - 1 else t + (j + 1) * h_s
-                sample(rng, SS, Em, Ef, Bm, Bf, t_s, pm.q, pm.dq, pf.q, pf.dq)
+                sample(rng, R, t_s, pm.q, pm.dq, pf.q, pf.dq)
         except PlantInstability as exc:
             return k + 1, Failure("leader" if exc.arm == "leader" else "follower",
                                   float(grid[k + 1]), str(exc))
     return grid.size, None
 
 
-def _engine_driven(sc: Scenario, grid: Array, rng: Any, R: dict[str, Any],
-                   order: tuple[str, ...], q_m: Array, dq_m: Array, q: Array, dq: Array,
-                   q_m0: Array, q0: Array, nan_times: Array, gaps: Array, rows: Array,
-                   cond: Array, tick: Ticker) -> tuple[int, Failure | None]:
+def _engine_driven(sc: Scenario, grid: Array, rng: Any, R: Records, F: Feed, q_m: Array,
+                   dq_m: Array, q: Array, dq: Array, rows: Array, cond: Array, tick: Ticker
+                   ) -> tuple[int, Failure | None]:
     """MuJoCo plants: per period two ``mj_step`` calls and one compiled call, nothing else.
 
     The compiled period reads the engine's state and warning counters and writes its
@@ -275,14 +268,13 @@ def _engine_driven(sc: Scenario, grid: Array, rng: Any, R: dict[str, Any],
     else:  # a recorded leader: no engine; its encoders sample the still initial state
         none = np.zeros_like(pf.warning_baseline)
         lead = (pm.q, pm.dq, none, none.copy(), np.zeros(n))
-    views = (lead[0], lead[1], df.qpos, df.qvel, lead[2], lead[3], df.warning.number,
-             pf.warning_baseline, lead[4], df.ctrl)
+    V = EngineViews(qpos_m=lead[0], qvel_m=lead[1], qpos=df.qpos, qvel=df.qvel, warn_m=lead[2],
+                    warn0_m=lead[3], warn=df.warning.number, warn0=pf.warning_baseline,
+                    ctrl_m=lead[4], ctrl=df.ctrl)
     nsteps = np.maximum(1, np.rint(np.diff(grid) / hw.timestep)).astype(int).tolist()
     c_m, c, _ = _compiled_arms(sc)
-    recs = [R[k] for k in order]
     D = np.zeros((10, sc.follower.n))
-    args = (grid, rng, *recs, c_m, c, *views, q_m0, q0, nan_times, gaps, R["rec"], R["arrived"],
-            R["LB"], R["LD"], D, rows, cond)
+    args = (grid, rng, R, F, c_m, c, V, D, rows, cond)
     period = bound_entry(compiled_module(sc).realistic_engine_period, 0, *args)
     step, mf = mujoco.mj_step, pf.model
     mm = pm.model if isinstance(pm, MujocoPlant) else None
@@ -304,20 +296,20 @@ def _engine_driven(sc: Scenario, grid: Array, rng: Any, R: dict[str, Any],
     return grid.size, None
 
 
-def _hardware(R: dict[str, Any], filled: int, cond: Array) -> dict[str, Any]:
+def _hardware(R: Records, filled: int, cond: Array) -> dict[str, Any]:
     """What the hardware did: saturation, drops, missed samples, safe mode, DLS, cond(J)."""
-    W = R["W"][0]
-    sf = R["RS"][0]
+    W = R.W[0]
+    sf = R.RS[0]
     events = [] if math.isnan(W["safe_since"]) else [
         {"t_s": float(W["safe_since"]), "event": "safe-mode",
          "reason": f"no valid leader sample for more than {float(sf['timeout']):g} s"}]
     return {
-        "saturated_fraction": {arm: int(R[k][0]["saturated"]) / max(int(R[k][0]["updates"]), 1)
-                               for arm, k in (("leader", "Am"), ("follower", "Af"))},
-        "dropped_fraction": {arm: int(R[k][0]["dropped"]) / max(int(R[k][0]["samples"]), 1)
-                             for arm, k in (("leader", "Em"), ("follower", "Ef"))},
+        "saturated_fraction": {arm: int(A[0]["saturated"]) / max(int(A[0]["updates"]), 1)
+                               for arm, A in (("leader", R.Am), ("follower", R.Af))},
+        "dropped_fraction": {arm: int(E[0]["dropped"]) / max(int(E[0]["samples"]), 1)
+                             for arm, E in (("leader", R.Em), ("follower", R.Ef))},
         "leader_samples_missed": int(W["missed"]),
         "events": events,
-        "dls_active_fraction": int(R["LS"][0]["dls_steps"]) / max(filled, 1),
+        "dls_active_fraction": int(R.LS[0]["dls_steps"]) / max(filled, 1),
         "max_condition_number": float(np.nanmax(cond[:max(filled, 1)])),
     }

@@ -41,6 +41,7 @@ from armsync.engines.loop import Loop
 from armsync.engines.state import check_block, write_signals
 from armsync.linalg import mv, put, singular_values
 from armsync.models.base import Array
+from armsync.result import SIGNALS
 
 #: Failure code of a tick whose follower torque is not finite (codes 1-3: check_block).
 NON_FINITE_COMMAND = 4
@@ -56,6 +57,89 @@ def settings_dtype() -> np.dtype:
     return np.dtype([("timeout", "f8"), ("damping", "f8"), ("dls_threshold", "f8"),
                      ("source", "i8"), ("jitter", "f8"), ("dt", "f8"), ("thr", "f8"),
                      ("bound", "f8"), ("substeps", "i8"), ("over", "i8")])
+
+
+class Records(NamedTuple):
+    """The loop's settings and state, each a one-element structured array (a record).
+
+    ``PL``, ``PF``: the leader's and the follower's law parameters; ``RS``: the loop's
+    settings (:func:`settings_dtype`); ``S``: the virtual manipulator; ``W``: the
+    watchdog; ``ES``: the estimator of another velocity source; ``LS``: the link;
+    ``SS``: the sensor settings; ``Em``, ``Ef``: the encoders, with their ring buffers
+    ``Bm``, ``Bf`` (plain arrays: their length follows the delay, which must not change a
+    compiled type); ``Am``, ``Af``: the drives. The engines pass the arrays; each function
+    takes the records it reads by ``[0]`` (a view: writes land in the array).
+    """
+
+    PL: Any
+    PF: Any
+    RS: Any
+    S: Any
+    W: Any
+    ES: Any
+    LS: Any
+    SS: Any
+    Em: Any
+    Ef: Any
+    Bm: Array
+    Bf: Array
+    Am: Any
+    Af: Any
+
+
+class Feed(NamedTuple):
+    """What a run feeds the loop besides the plants' state.
+
+    ``q_m0``, ``q0``: the readings before the first sample arrives (quantized initial
+    positions); ``nan_times``, ``gaps``: the injected faults; ``rec``, ``arrived``: a
+    recorded leader (:func:`armsync.recording.hold.leader_arrays`; ``(3, 0, n)`` and
+    ``(0,)`` for a simulated one); ``LB``, ``LD``: the network link's packet queue and
+    draws (:func:`armsync.engines.link.link_arrays`).
+    """
+
+    q_m0: Array
+    q0: Array
+    nan_times: Array
+    gaps: Array
+    rec: Array
+    arrived: Array
+    LB: Array
+    LD: Array
+
+
+class EngineViews(NamedTuple):
+    """A physics engine's own arrays the compiled period reads and writes (views).
+
+    Positions, velocities, warning counters (now and at the start) and controls of the
+    leader's engine (``_m``) and the follower's.
+    """
+
+    qpos_m: Array
+    qvel_m: Array
+    qpos: Array
+    qvel: Array
+    warn_m: Array
+    warn0_m: Array
+    warn: Array
+    warn0: Array
+    ctrl_m: Array
+    ctrl: Array
+
+
+#: The first row of :data:`HARDWARE_SIGNALS` in a realistic run's rows.
+FIRST_HARDWARE_ROW = len(SIGNALS)
+
+
+@register_jitable
+def write_hardware(row: Array, q_m_meas: Array, dq_m_meas: Array, q_meas: Array,
+                   dq_meas: Array, tau_m_cmd: Array, tau_cmd: Array) -> None:
+    """The rows of :data:`HARDWARE_SIGNALS` of one sample, in order, after the signals."""
+    put(row[FIRST_HARDWARE_ROW], q_m_meas)
+    put(row[FIRST_HARDWARE_ROW + 1], dq_m_meas)
+    put(row[FIRST_HARDWARE_ROW + 2], q_meas)
+    put(row[FIRST_HARDWARE_ROW + 3], dq_meas)
+    put(row[FIRST_HARDWARE_ROW + 4], tau_m_cmd)
+    put(row[FIRST_HARDWARE_ROW + 5], tau_cmd)
 
 
 class Realistic(NamedTuple):
@@ -76,23 +160,24 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
     follow_reference, source_step = make_source_step(dynamics)  # as the controller's
 
     @register_jitable
-    def tick(k: int, times: Array, rng: Any, PL: Any, PF: Any, RS: Any, S: Any, W: Any,
-             ES: Any, LS: Any, SS: Any, Em: Any, Ef: Any, Bm: Array, Bf: Array, Am: Any,
-             Af: Any, c_m: Any, c: Any,
-             q_m: Array, dq_m: Array, q: Array, dq: Array, q_m0: Array, q0: Array,
-             nan_times: Array, gaps: Array, rec: Array, arrived: Array, LB: Array,
-             LD: Array, D: Array, row: Array, cond: Array
+    def tick(k: int, times: Array, rng: Any, R: Records, F: Feed, c_m: Any, c: Any,
+             q_m: Array, dq_m: Array, q: Array, dq: Array, D: Array, row: Array, cond: Array
              ) -> tuple[int, int, float, Array, Array]:
         """One controller period; returns ``(code, arm, lag, tau_m, tau)`` (code 0: ok).
 
-        A recorded leader (``rec``, ``arrived``: :func:`armsync.recording.hold.leader_arrays`;
-        ``(3, 0, n)`` and ``(0,)`` for a simulated one): the link carries ``rec[0, k]``,
-        new when ``arrived[k]``; ``q_m``, ``dq_m`` are ``rec[1, k]``, ``rec[2, k]``; no
-        leader tracker runs (``tau_m`` NaN) and the leader's encoders are not read.
-        ``LB``, ``LD``: the network link's packet queue and draws
-        (:func:`armsync.engines.link.link_arrays`); with ``LS["on"]`` the follower side
-        gets the leader's sample through :func:`~armsync.engines.link.link_step`.
+        ``q_m``, ``dq_m``, ``q``, ``dq``: the plants' true state; ``D``: the follower
+        command's diagnostics (:data:`armsync.control.sync.DIAGNOSTICS`); ``row``,
+        ``cond``: this sample's row of signals and condition number, written.
+        A recorded leader (``F.rec``): the link carries ``rec[0, k]``, new when
+        ``arrived[k]``; ``q_m``, ``dq_m`` are ``rec[1, k]``, ``rec[2, k]``; no leader
+        tracker runs (``tau_m`` NaN) and the leader's encoders are not read. With
+        ``LS["on"]`` the follower side gets the leader's sample through
+        :func:`~armsync.engines.link.link_step`.
         """
+        PL, PF, RS, S, W, ES, LS = R.PL[0], R.PF[0], R.RS[0], R.S[0], R.W[0], R.ES[0], R.LS[0]
+        SS, Em, Ef, Bm, Bf, Am, Af = R.SS[0], R.Em[0], R.Ef[0], R.Bm, R.Bf, R.Am[0], R.Af[0]
+        q_m0, q0, nan_times, gaps = F.q_m0, F.q0, F.nan_times, F.gaps
+        rec, arrived, LB, LD = F.rec, F.arrived, F.LB, F.LD
         n, n_f = len(q_m0), len(q0)  # the leader's and the follower's joints (n != m: any)
         recorded = rec.shape[1] > 0
         t = times[k]
@@ -176,52 +261,42 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
         q_v = S["q_v"].copy() if RS["source"] == VIRTUAL_MANIPULATOR else np.full(n, np.nan)
         write_signals(row, x_d, dx_d, x_m, dx_m, D[2], D[3], x, mv(J, dq), D[4], D[5], D[8],
                       D[9], q_m, dq_m, q_v, q, dq, tau_m, tau)
-        put(row[19], qm_meas)
-        put(row[20], dqm_meas)
-        put(row[21], qf_meas)
-        put(row[22], dqf_meas)
-        put(row[23], tau_m_cmd)
-        put(row[24], tau_cmd)
+        write_hardware(row, qm_meas, dqm_meas, qf_meas, dqf_meas, tau_m_cmd, tau_cmd)
         return 0, 0, t_u - t, tau_m, tau
 
     @register_jitable
-    def sample_both(rng: Any, SS: Any, Em: Any, Ef: Any, Bm: Array, Bf: Array, t: float,
-                    q_m: Array, dq_m: Array, q: Array, dq: Array) -> None:
+    def sample_both(rng: Any, R: Records, t: float, q_m: Array, dq_m: Array, q: Array,
+                    dq: Array) -> None:
         """The leader's encoders, then the follower's, sample the true state at ``t``."""
-        sensor_sample(Em, Bm, SS, rng, t, q_m, dq_m)
-        sensor_sample(Ef, Bf, SS, rng, t, q, dq)
+        SS = R.SS[0]
+        sensor_sample(R.Em[0], R.Bm, SS, rng, t, q_m, dq_m)
+        sensor_sample(R.Ef[0], R.Bf, SS, rng, t, q, dq)
 
     @register_jitable
-    def ode_loop(times: Array, rng: Any, PL: Any, PF: Any, RS: Any, S: Any, W: Any, ES: Any,
-                 LS: Any, SS: Any, Em: Any, Ef: Any, Bm: Array, Bf: Array, Am: Any, Af: Any,
-                 c_m: Any, c: Any,
-                 c_pm: Any, c_p: Any, q_m: Array, dq_m: Array, q: Array, dq: Array,
-                 q_m0: Array, q0: Array, nan_times: Array, gaps: Array, rec: Array,
-                 arrived: Array, LB: Array, LD: Array, rows: Array, cond: Array
-                 ) -> tuple[int, int, int]:
+    def ode_loop(times: Array, rng: Any, R: Records, F: Feed, c_m: Any, c: Any, c_pm: Any,
+                 c_p: Any, q_m: Array, dq_m: Array, q: Array, dq: Array, rows: Array,
+                 cond: Array) -> tuple[int, int, int]:
         """The whole run with ODE plants; returns ``(samples filled, code, arm)``.
 
-        With a recorded leader (``rec``, ``arrived`` as in ``tick``) only the follower's
-        plant is integrated.
+        With a recorded leader (``F.rec``, as in ``tick``) only the follower's plant is
+        integrated.
         """
+        rec = F.rec
         recorded = rec.shape[1] > 0
-        n, n_f = len(q_m0), len(q0)
+        n, n_f = len(F.q_m0), len(F.q0)
         D = np.zeros((10, n_f))
         held_m: Array = np.zeros(n)
         held: Array = np.zeros(n_f)
+        RS = R.RS[0]
         N, substeps, over = len(times), RS["substeps"], RS["over"]
-        sample_both(rng, SS, Em, Ef, Bm, Bf, times[0], q_m, dq_m, q, dq)
+        sample_both(rng, R, times[0], q_m, dq_m, q, dq)
         for k in range(N):
             if recorded:
-                code, arm, lag, tau_m, tau = tick(k, times, rng, PL, PF, RS, S, W, ES, LS, SS,
-                                                  Em, Ef, Bm, Bf, Am, Af, c_m, c, rec[1, k],
-                                                  rec[2, k], q, dq, q_m0, q0, nan_times, gaps, rec,
-                                                  arrived, LB, LD, D, rows[k], cond[k:k + 1])
+                code, arm, lag, tau_m, tau = tick(k, times, rng, R, F, c_m, c, rec[1, k],
+                                                  rec[2, k], q, dq, D, rows[k], cond[k:k + 1])
             else:
-                code, arm, lag, tau_m, tau = tick(k, times, rng, PL, PF, RS, S, W, ES, LS, SS,
-                                                  Em, Ef, Bm, Bf, Am, Af, c_m, c, q_m, dq_m, q, dq,
-                                                  q_m0, q0, nan_times, gaps, rec, arrived, LB,
-                                                  LD, D, rows[k], cond[k:k + 1])
+                code, arm, lag, tau_m, tau = tick(k, times, rng, R, F, c_m, c, q_m, dq_m, q,
+                                                  dq, D, rows[k], cond[k:k + 1])
             if code != 0:
                 return k, code, arm
             if k == N - 1:
@@ -239,47 +314,36 @@ def make_realistic(loop: Loop, kinematics: Callable[..., Any], dynamics: Callabl
                 q, dq = plant_rk4(c_p, q, dq, tau, step, substeps)
                 held_m, held = tau_m, tau
                 t_s = times[k + 1] if j == over - 1 else t + (j + 1) * h_s
-                sample_both(rng, SS, Em, Ef, Bm, Bf, t_s, q_m, dq_m, q, dq)
+                sample_both(rng, R, t_s, q_m, dq_m, q, dq)
         return N, 0, 0
 
     @register_jitable
-    def engine_period(k: int, times: Array, rng: Any, PL: Any, PF: Any, RS: Any, S: Any,
-                      W: Any, ES: Any, LS: Any, SS: Any, Em: Any, Ef: Any, Bm: Array,
-                      Bf: Array, Am: Any, Af: Any,
-                      c_m: Any, c: Any, qpos_m: Array, qvel_m: Array, qpos: Array,
-                      qvel: Array, warn_m: Array, warn0_m: Array, warn: Array,
-                      warn0: Array, ctrl_m: Array, ctrl: Array, q_m0: Array, q0: Array,
-                      nan_times: Array, gaps: Array, rec: Array, arrived: Array, LB: Array,
-                      LD: Array, D: Array, rows: Array, cond: Array) -> tuple[int, int]:
+    def engine_period(k: int, times: Array, rng: Any, R: Records, F: Feed, c_m: Any, c: Any,
+                      V: EngineViews, D: Array, rows: Array, cond: Array) -> tuple[int, int]:
         """A physics-engine period: the encoders sample the engine at ``t_k``, then ``tick``.
 
         The torques go straight into the engine's controls; the row ``k`` of ``rows`` and
-        ``cond`` is written.
-
-        ``qpos``, ``qvel``, ``ctrl`` and the warning counters are the engine's own arrays
-        (views); the caller steps the engine to ``t_{k+1}`` in between (``rec``,
-        ``arrived``: as in ``tick``; a recorded leader has no engine: ``qpos_m``, ``qvel_m``
-        stay its initial state, which its encoders sample, and ``tick`` gets ``rec[1, k]``,
-        ``rec[2, k]``). Returns
-        ``(code, arm)``: a ``tick`` code, or :data:`ENGINE_WARNING` when a warning counter
-        rose (the engine would reset its state silently).
+        ``cond`` is written. ``V`` holds the engine's own arrays; the caller steps the
+        engine to ``t_{k+1}`` in between. A recorded leader (``F.rec``) has no engine:
+        ``V.qpos_m``, ``V.qvel_m`` stay its initial state, which its encoders sample, and
+        ``tick`` gets ``rec[1, k]``, ``rec[2, k]``. Returns ``(code, arm)``: a ``tick``
+        code, or :data:`ENGINE_WARNING` when a warning counter rose (the engine would
+        reset its state silently).
         """
-        for i in range(len(warn_m)):
-            if warn_m[i] > warn0_m[i]:
+        for i in range(len(V.warn_m)):
+            if V.warn_m[i] > V.warn0_m[i]:
                 return ENGINE_WARNING, 0
-            if warn[i] > warn0[i]:
+            if V.warn[i] > V.warn0[i]:
                 return ENGINE_WARNING, 2
-        q_m, dq_m, q, dq = qpos_m.copy(), qvel_m.copy(), qpos.copy(), qvel.copy()
-        sample_both(rng, SS, Em, Ef, Bm, Bf, times[k], q_m, dq_m, q, dq)
-        if rec.shape[1] > 0:  # a recorded leader (as ode_loop passes it to tick)
-            q_m, dq_m = rec[1, k].copy(), rec[2, k].copy()
-        code, arm, _, tau_m, tau = tick(k, times, rng, PL, PF, RS, S, W, ES, LS, SS, Em, Ef, Bm, Bf,
-                                        Am, Af, c_m, c, q_m, dq_m, q, dq, q_m0, q0,
-                                        nan_times, gaps, rec, arrived, LB, LD, D,
+        q_m, dq_m, q, dq = V.qpos_m.copy(), V.qvel_m.copy(), V.qpos.copy(), V.qvel.copy()
+        sample_both(rng, R, times[k], q_m, dq_m, q, dq)
+        if F.rec.shape[1] > 0:  # a recorded leader (as ode_loop passes it to tick)
+            q_m, dq_m = F.rec[1, k].copy(), F.rec[2, k].copy()
+        code, arm, _, tau_m, tau = tick(k, times, rng, R, F, c_m, c, q_m, dq_m, q, dq, D,
                                         rows[k], cond[k:k + 1])
         if code == 0:
-            ctrl_m[:] = tau_m
-            ctrl[:] = tau
+            V.ctrl_m[:] = tau_m
+            V.ctrl[:] = tau
         return code, arm
 
     return Realistic(tick, sample_both, ode_loop, engine_period)

@@ -120,38 +120,25 @@ _engine_period = _REAL.engine_period
 
 
 @jit
-def realistic_ode_loop(times, rng, PL, PF, RS, S, W, ES, LS, SS, Em, Ef, Bm, Bf, Am, Af, c_m, c,  # noqa: ANN001, ANN201, E501
-                       c_pm, c_p, q_m, dq_m, q, dq, q_m0, q0, nan_times, gaps, rec, arrived,
-                       LB, LD, rows, cond):
-    """The realistic run with ODE plants, compiled end to end (records as 1-element arrays)."""
-    return _ode_loop(times, rng, PL[0], PF[0], RS[0], S[0], W[0], ES[0], LS[0], SS[0], Em[0],
-                     Ef[0], Bm, Bf, Am[0], Af[0], c_m, c, c_pm, c_p, (q_m[0], q_m[1]),
-                     (dq_m[0], dq_m[1]), (q[0], q[1]), (dq[0], dq[1]), q_m0, q0, nan_times,
-                     gaps, rec, arrived, LB, LD, rows, cond)
+def realistic_ode_loop(times, rng, R, F, c_m, c, c_pm, c_p, q_m, dq_m, q, dq, rows, cond):  # noqa: ANN001, ANN201, E501
+    """The realistic run with ODE plants, compiled end to end (``R``: realistic_loop.Records)."""
+    return _ode_loop(times, rng, R, F, c_m, c, c_pm, c_p, (q_m[0], q_m[1]),
+                     (dq_m[0], dq_m[1]), (q[0], q[1]), (dq[0], dq[1]), rows, cond)
 
 
 @jit
-def realistic_tick(k, times, rng, PL, PF, RS, S, W, ES, LS, SS, Em, Ef, Bm, Bf, Am, Af, c_m, c, q_m,  # noqa: ANN001, ANN201, E501
-                   dq_m, q, dq, q_m0, q0, nan_times, gaps, rec, arrived, LB, LD, D, row, cond):
+def realistic_tick(k, times, rng, R, F, c_m, c, q_m, dq_m, q, dq, D, row, cond):  # noqa: ANN001, ANN201
     """One controller period of the realistic loop (the plants stepped by the caller)."""
-    return _tick(k, times, rng, PL[0], PF[0], RS[0], S[0], W[0], ES[0], LS[0], SS[0], Em[0],
-                 Ef[0], Bm, Bf, Am[0], Af[0], c_m, c, q_m, dq_m, q, dq, q_m0, q0, nan_times,
-                 gaps, rec, arrived, LB, LD, D, row, cond)
+    return _tick(k, times, rng, R, F, c_m, c, q_m, dq_m, q, dq, D, row, cond)
 
 
 @jit
-def realistic_sample(rng, SS, Em, Ef, Bm, Bf, t, q_m, dq_m, q, dq):  # noqa: ANN001, ANN201
+def realistic_sample(rng, R, t, q_m, dq_m, q, dq):  # noqa: ANN001, ANN201
     """Both arms' encoders sample the true state at ``t``."""
-    _sample_both(rng, SS[0], Em[0], Ef[0], Bm, Bf, t, q_m, dq_m, q, dq)
+    _sample_both(rng, R, t, q_m, dq_m, q, dq)
 
 
 @jit
-def realistic_engine_period(k, times, rng, PL, PF, RS, S, W, ES, LS, SS, Em, Ef, Bm, Bf, Am, Af, c_m,  # noqa: ANN001, ANN201, E501
-                            c, qpos_m, qvel_m, qpos, qvel, warn_m, warn0_m, warn, warn0,
-                            ctrl_m, ctrl, q_m0, q0, nan_times, gaps, rec, arrived, LB, LD, D,
-                            rows, cond):
+def realistic_engine_period(k, times, rng, R, F, c_m, c, V, D, rows, cond):  # noqa: ANN001, ANN201
     """A physics-engine period of the realistic loop: sample, tick, controls written."""
-    return _engine_period(k, times, rng, PL[0], PF[0], RS[0], S[0], W[0], ES[0], LS[0], SS[0],
-                          Em[0], Ef[0], Bm, Bf, Am[0], Af[0], c_m, c, qpos_m, qvel_m, qpos, qvel,
-                          warn_m, warn0_m, warn, warn0, ctrl_m, ctrl, q_m0, q0, nan_times,
-                          gaps, rec, arrived, LB, LD, D, rows, cond)
+    return _engine_period(k, times, rng, R, F, c_m, c, V, D, rows, cond)
