@@ -35,6 +35,13 @@ SAMPLED_VEL_TOL = 1e-2
 SAMPLED_TORQUE_RTOL = 1e-2
 #: Relative agreement of metrics with the independent oracle (both at rtol 1e-10).
 ORACLE_RTOL = 1e-6
+#: z - z(0) against the trapezoidal integral of the recorded e_v (11) at h = 1 ms: the
+#: rule's error h^2/12 int |e_v''| dt; measured 5.2e-8.
+Z_INTEGRAL_ATOL = 2e-7
+#: The paper run's errors at its end [m]: measured |x - x_m| 2.36e-3, |x_v - x_m| 5.84e-4
+#: (deterministic to ~1e-8, the integrator's tolerance); a factor 2 either way.
+SYNC_AT_END_M = (1.2e-3, 4.7e-3)
+ESTIMATE_AT_END_M = (2.9e-4, 1.2e-3)
 
 
 def leader_error_analytic(sc: Scenario, t: np.ndarray) -> np.ndarray:
@@ -62,14 +69,27 @@ def test_virtual_error_equals_its_linear_prediction(paper: Scenario,
 
 
 def test_recorded_positions_are_the_kinematics_of_the_recorded_joints(
-        paper: Scenario, paper_continuous: Result) -> None:
-    """Every engine records x_m, x_v, x from the laws: they must be d(q) of q_m, q_v, q."""
+        paper: Scenario, paper_continuous: Result, paper_sampled: Result) -> None:
+    """Every engine records x_m, x_v, x from the laws: they must be d(q) of q_m, q_v, q.
+
+    And e_v is (8) of the recorded joints, d_m(q_v) - d_m(q_m), whose integral is the
+    recorded z (11): exactly forward Euler's in the sampled loop.
+    """
     r = paper_continuous
     for x_name, q_name, arm in (("x_m", "q_m", paper.leader), ("x_v", "q_v", paper.leader),
                                 ("x", "q", paper.follower)):
         fk = np.array([arm.fk(q) for q in r[q_name][::50]])
         assert np.max(np.abs(fk - r[x_name][::50])) < 1e-14, x_name
-    assert np.max(np.abs(r["e_v"] - (r["x_v"] - r["x_m"]))) < 1e-15
+    for run in (r, paper_sampled):
+        e_v = np.array([paper.leader.fk(q_v) - paper.leader.fk(q_m)  # (8)
+                        for q_v, q_m in zip(run["q_v"][::50], run["q_m"][::50], strict=True)])
+        assert np.max(np.abs(e_v - run["e_v"][::50])) < 1e-14
+    trapezoids = np.diff(r.t)[:, None] * (r["e_v"][1:] + r["e_v"][:-1]) / 2
+    integral = np.cumsum(trapezoids, axis=0)  # of dz = e_v (11), by the trapezoidal rule
+    assert np.max(np.abs(r["z"][1:] - r["z"][0] - integral)) < Z_INTEGRAL_ATOL
+    s = paper_sampled  # z_{k+1} = z_k + T e_v,k (11)
+    T = s.scenario.simulation.dt
+    assert np.max(np.abs(np.diff(s["z"], axis=0) - T * s["e_v"][:-1])) < 1e-15
 
 
 def test_virtual_error_stays_inside_the_derived_bound(paper: Scenario,
@@ -134,7 +154,8 @@ def test_paper_run_values(paper_continuous: Result) -> None:
     assert paper_continuous.t.size == 30001
     sync, est = m["errors"]["sync"]["position"], m["errors"]["estimate"]["position"]
     # errors are "practically" stable: small but non-zero at the end
-    assert 1e-4 < sync["at_end"] < 5e-3 and est["at_end"] < 2e-3
+    assert SYNC_AT_END_M[0] < sync["at_end"] < SYNC_AT_END_M[1], sync
+    assert ESTIMATE_AT_END_M[0] < est["at_end"] < ESTIMATE_AT_END_M[1], est
     assert m["settling_time_s"]["1cm"] is not None and m["settling_time_s"]["1cm"] < 25.0
     assert est["peak"] <= sync["peak"]
 

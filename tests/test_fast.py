@@ -14,8 +14,12 @@ from armsync.result import Result
 from tests.conftest import with_sim
 
 #: Same arithmetic up to operation order (scalar 2x2 formulas vs LAPACK): differences are
-#: round-off, measured 6e-15 in positions and 1e-14 relative in torques over 30 s.
+#: round-off, measured 6e-15 in positions and 1e-14 relative in torques over 30 s, 1.2e-15
+#: relative in torques over T_SAMPLED.
 SAME_RTOL = 1e-12
+#: Horizon of the whole sampled paper run compared [s]: the leader's and the follower's
+#: transients, where a gain off by 1e-10 moves the torques by 5e-11 relative.
+T_SAMPLED = 2.0
 #: Continuous mode: the adaptive integrator may take different steps on round-off
 #: differences; agreement is then at the integration tolerance (rtol 1e-10).
 CONTINUOUS_TOL = 1e-8
@@ -33,8 +37,13 @@ def backend(sc: Scenario, name: str, **sim: object) -> Result:
 
 
 def test_sampled_paper_run_is_identical(paper: Scenario) -> None:
-    assert_same(backend(paper, "numpy", mode="sampled"), backend(paper, "numba", mode="sampled"),
-                SAME_RTOL)
+    ref = backend(paper, "numpy", mode="sampled", t_end=T_SAMPLED)
+    assert_same(ref, backend(paper, "numba", mode="sampled", t_end=T_SAMPLED), SAME_RTOL)
+    # and the comparison sees a compiled path that is off by 1e-10 in one gain
+    off = dataclasses.replace(paper, virtual=dataclasses.replace(
+        paper.virtual, L1=paper.virtual.L1 * (1.0 + 1e-10)))
+    with pytest.raises(AssertionError):
+        assert_same(ref, backend(off, "numba", mode="sampled", t_end=T_SAMPLED), SAME_RTOL)
 
 
 @pytest.mark.parametrize(("law", "friction"), [("virtual-ff", "model"), ("oracle-ff", "zero"),

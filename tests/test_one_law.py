@@ -1,7 +1,9 @@
 """One law in one place: the code matches its equation map, and every engine computes the same.
 
 - every function named in docs/equations.md exists and carries the tag of its row;
-- the tags of the laws live in one file each (no second copy of a law);
+- the tags of the laws live in one file each (no second copy of a law), and no code outside
+  ``control/`` re-derives a tagged law untagged: no expression of a law line's shape with
+  the law's gains in place, no law output (``dy_v``, ``e_v``, ...) computed by arithmetic;
 - the import graph has no circle and no source file is much over 400 lines;
 - the compiled and numpy paths agree on every built-in scenario, realistic ones included.
 """
@@ -9,10 +11,15 @@
 from __future__ import annotations
 
 import ast
+import functools
 import importlib
 import inspect
+import io
 import re
+import tokenize
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -31,6 +38,18 @@ EQUATIONS = Path(__file__).resolve().parents[1] / "docs" / "equations.md"
 MAX_LINES = 600
 #: The laws whose tags must appear in exactly one file.
 LAW_TAGS = ("8", "10", "11", "19", "21", "22", "24", "26", "28")
+#: The laws' gains by the names the law functions and their callers give them (a parameter,
+#: an attribute ``fc.Lambda``, a record field ``P["Lambda"]``).
+GAINS = {"Lam": "Lambda", "Lambda": "Lambda", "L1": "L1", "L2": "L2", "K_p": "K_p",
+         "K_d": "K_d"}
+#: The array helpers (armsync.linalg, numpy) the laws are written in, as the operators they are.
+BINARY_CALLS = {"add": "+", "sub": "-", "mv": "@", "mm": "@", "scale": "*", "dot": "@",
+                "matmul": "@", "subtract": "-", "multiply": "*"}
+OPERATORS = {ast.Add: "+", ast.Sub: "-", ast.MatMult: "@", ast.Mult: "*"}
+#: An expression as a tree: ``(operator, operand, ...)``, ``("gain", name)`` or LEAF.
+Shape = tuple[Any, ...]
+#: Any operand without a gain in it: a signal, whatever the caller computes it from.
+LEAF: Shape = ("leaf",)
 #: Same source, compiled or not: the differences are round-off of a different order of
 #: operations (LAPACK against closed-form 2x2, Cramer against LU), accumulated over the run.
 SAME_RTOL = 1e-12
@@ -88,6 +107,183 @@ def test_each_law_is_written_in_one_file(tag: str) -> None:
     assert len(files) == 1, f"({tag}) is tagged in {files}"
 
 
+@functools.cache
+def _tree(path: Path) -> ast.Module:
+    """``path`` parsed once for all the tests here."""
+    return ast.parse(path.read_text())
+
+
+def _field(node: ast.AST) -> str | None:
+    """``x`` of ``x``, ``a.x`` and ``a["x"]``."""
+    if isinstance(node, ast.Name):
+        return node.id
+    if isinstance(node, ast.Attribute):
+        return node.attr
+    if isinstance(node, ast.Subscript) and isinstance(node.slice, ast.Constant):
+        return node.slice.value if isinstance(node.slice.value, str) else None
+    return None
+
+
+def _shape(node: ast.AST) -> Shape:
+    """The expression as a tree of operators on gains and leaves, ``sub(a, mv(K, b))`` as
+    ``a - K @ b``: the same shape whether written with armsync.linalg or numpy."""
+    if isinstance(node, ast.BinOp) and type(node.op) in OPERATORS:
+        return _product(OPERATORS[type(node.op)], _shape(node.left), _shape(node.right))
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+        return ("neg", _shape(node.operand))
+    if isinstance(node, ast.Call):
+        called, args = _field(node.func), node.args
+        if called == "neg" and len(args) == 1:
+            return ("neg", _shape(args[0]))
+        if called in BINARY_CALLS and len(args) == 2:
+            return _product(BINARY_CALLS[called], _shape(args[0]), _shape(args[1]))
+        if called == "dot" and isinstance(node.func, ast.Attribute) and len(args) == 1:
+            return _product("@", _shape(node.func.value), _shape(args[0]))  # A.dot(x)
+        return LEAF
+    gain = GAINS.get(_field(node) or "")
+    return ("gain", gain) if gain else LEAF
+
+
+def _product(op: str, a: Shape, b: Shape) -> Shape:
+    """``(op, a, b)``, a minus sign of a factor in front: ``-L1 @ e`` as ``-(L1 @ e)``."""
+    if op in ("@", "*") and "neg" in (a[0], b[0]):
+        return ("neg", _product(op, a[1] if a[0] == "neg" else a, b[1] if b[0] == "neg" else b))
+    return (op, a, b)
+
+
+def _children(s: Shape) -> list[Shape]:
+    return [] if s[0] == "gain" else [c for c in s[1:] if isinstance(c, tuple)]
+
+
+def _has_gain(s: Shape) -> bool:
+    return s[0] == "gain" or any(_has_gain(c) for c in _children(s))
+
+
+def _gains_only(s: Shape) -> Shape:
+    """``s`` with every operand that holds no gain made a leaf."""
+    if not _has_gain(s):
+        return LEAF
+    return s if s[0] == "gain" else (s[0], *(_gains_only(c) for c in _children(s)))
+
+
+def _binary_ops(s: Shape) -> int:
+    return int(s[0] in OPERATORS.values()) + sum(_binary_ops(c) for c in _children(s))
+
+
+def _subtrees(s: Shape) -> Iterator[Shape]:
+    yield s
+    for c in _children(s):
+        yield from _subtrees(c)
+
+
+def _matches(pattern: Shape, s: Shape) -> bool:
+    """``s`` has ``pattern``'s operators and gains where it has them (``+`` commutes)."""
+    if pattern == LEAF:
+        return True
+    if pattern[0] == "gain" or s[0] != pattern[0] or len(s) != len(pattern):
+        return pattern == s
+    if all(_matches(p, c) for p, c in zip(pattern[1:], s[1:], strict=True)):
+        return True
+    return pattern[0] == "+" and _matches(pattern[1], s[2]) and _matches(pattern[2], s[1])
+
+
+def _law_statements(path: Path) -> Iterator[tuple[ast.stmt, set[str]]]:
+    """The statements of ``path`` whose lines carry a comment tagged with a law of LAW_TAGS."""
+    text = path.read_text()
+    tagged: dict[int, set[str]] = {}
+    for tok in tokenize.generate_tokens(io.StringIO(text).readline):
+        if tok.type == tokenize.COMMENT:
+            tags = set(re.findall(r"\((\d+)\)", tok.string)) & set(LAW_TAGS)
+            if tags:
+                tagged[tok.start[0]] = tags
+    for st in ast.walk(ast.parse(text)):
+        if isinstance(st, (ast.Assign, ast.AnnAssign, ast.Return)) and st.value is not None:
+            tags = set().union(*(tagged.get(i, set())
+                                 for i in range(st.lineno, (st.end_lineno or st.lineno) + 1)))
+            if tags:
+                yield st, tags
+
+
+def _targets(st: ast.stmt) -> list[ast.expr]:
+    if isinstance(st, ast.Assign):
+        return [n for t in st.targets for n in ast.walk(t) if isinstance(n, ast.expr)]
+    if isinstance(st, (ast.AnnAssign, ast.AugAssign)):
+        return [st.target]
+    return []
+
+
+@functools.cache
+def _laws() -> tuple[dict[Shape, set[str]], set[str]]:
+    """``(shapes, outputs)`` of the tagged law lines in control/.
+
+    ``shapes``: each part of a law line with its gains in place and at least two operators
+    (``a - Lambda @ b`` of (22) and (24), ``(L1 @ L1 - L2) @ e_v`` of (24), ...), mapped to
+    the law's tags; ``outputs``: the names the law lines assign (``e``, ``s``: too short
+    to tell, left out).
+    """
+    shapes: dict[Shape, set[str]] = {}
+    outputs = set()
+    for path in sorted((SRC / "control").rglob("*.py")):
+        for st, tags in _law_statements(path):
+            assert st.value is not None
+            for part in _subtrees(_gains_only(_shape(st.value))):
+                if _binary_ops(part) >= 2:
+                    shapes.setdefault(part, set()).update(tags)
+            outputs |= {n.id for n in _targets(st) if isinstance(n, ast.Name) and len(n.id) > 2}
+    return shapes, outputs
+
+
+def _law_copies(tree: ast.Module) -> list[str]:
+    """Where ``tree`` writes a law again: an expression of a law line's shape, or a law's
+    output computed by arithmetic (a law output comes from its law function or the record)."""
+    shapes, outputs = _laws()
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.BinOp, ast.UnaryOp, ast.Call)):
+            s = _shape(node)
+            tags = sorted({t for p, ts in shapes.items() if _matches(p, s) for t in ts})
+            if tags:
+                found.append(f"line {node.lineno}: the shape of ({'), ('.join(tags)})")
+        if isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)) and (
+                node.value is not None and _shape(node.value) != LEAF):
+            for name in {_field(t) for t in _targets(node)} & outputs:
+                found.append(f"line {node.lineno}: {name} computed by arithmetic")
+    return found
+
+
+def test_no_law_is_re_derived_outside_control() -> None:
+    """Tags alone miss an untagged copy; the law's shape and its outputs' names do not."""
+    copies = {str(p.relative_to(SRC)): _law_copies(_tree(p))
+              for p in sorted(SRC.rglob("*.py")) if p.parent.name != "control"}
+    assert {k: v for k, v in copies.items() if v} == {}
+
+
+def _copies_in(source: str) -> list[str]:
+    return sorted(_law_copies(ast.parse(source)))
+
+
+def test_the_re_derivation_check_sees_the_copy_it_was_written_for() -> None:
+    """analysis/lyapunov.py once rebuilt (22)-(24) from the record; now it calls the law."""
+    shapes, outputs = _laws()
+    assert {t for ts in shapes.values() for t in ts} == {"19", "22", "24", "28"}
+    assert {"dy_v", "ddy_v", "e_v", "dx_v", "dq_v", "tau_x"} <= outputs
+    assert _copies_in(
+        'dy_v = result["dx"] - s  # the reference velocity, from the recorded s of Eq. 26\n'
+        "dq_r, ddq_r = joint_reference(op.J_inv, dJ, dy_v[k],\n"
+        '                              a_ref - fc.Lambda @ (result["dx"][k] - dxv_k))\n'
+    ) == ["line 1: dy_v computed by arithmetic", "line 3: the shape of (22), (24)"]
+    assert _copies_in("u = x - P['Lambda'].dot(e)\nv = x - np.dot(Lam, e)\n") == [
+        "line 1: the shape of (22), (24)", "line 2: the shape of (22), (24)"]
+    assert _copies_in("a = add(mv(mm(L1, L2), z), mv(sub(mm(sc.virtual.L1, L1), L2), e_v))\n"
+                      ) == ["line 1: the shape of (24)"] * 4  # all, two terms, L1^2 - L2
+    assert _copies_in("dx = -L1 @ e_v - L2 @ z\ntau = a - K_d @ s - K_p @ e\n") == [
+        "line 1: the shape of (19)", "line 2: the shape of (28)", "line 2: the shape of (28)"]
+    assert _copies_in(  # a law's caller, and the terms of (14) and (30)
+        "dy_v, ddy_v = reference_law(P, x_v, dx_v, a_ref, x, dx, J, M_x, C_x, F_x, g_x)[3:]\n"
+        "dV = -ek @ fc.K_p @ fc.Lambda @ ek - sk @ M_x @ L1 @ (dx_m - v_ff)\n"
+        "dV_v = -_quad(L1 - 0.5 * np.eye(n), e_v, e_v) - 0.5 * _quad(L1, z, e_v)\n") == []
+
+
 def _imports() -> dict[str, set[str]]:
     mods = {}
     for p in SRC.rglob("*.py"):
@@ -96,7 +292,7 @@ def _imports() -> dict[str, set[str]]:
         mods[name] = p
     edges: dict[str, set[str]] = {m: set() for m in mods}
     for m, p in mods.items():
-        for node in ast.walk(ast.parse(p.read_text())):
+        for node in ast.walk(_tree(p)):
             targets = []
             if isinstance(node, ast.ImportFrom) and node.module:
                 targets = [f"{node.module}.{a.name}" for a in node.names] + [node.module]
@@ -142,7 +338,7 @@ def _callers(name: str) -> set[str]:
     """The source files that call a function named ``name`` (by its bare or dotted name)."""
     files = set()
     for path in SRC.rglob("*.py"):
-        for node in ast.walk(ast.parse(path.read_text())):
+        for node in ast.walk(_tree(path)):
             if isinstance(node, ast.Call):
                 f = node.func
                 called = f.id if isinstance(f, ast.Name) else getattr(f, "attr", None)
@@ -154,7 +350,9 @@ def _callers(name: str) -> set[str]:
 #: Where the follower side may be assembled (issue 24: once), per piece of the assembly.
 ASSEMBLY = {
     "sync_law": {"control/sync.py"},  # the virtual manipulator and (21)-(28)
-    "reference_law": {"control/sync.py"},  # (21)-(28) on any source's reference
+    # (21)-(28) on any source's reference; the Lyapunov analysis re-evaluates the run's
+    # reference (22)-(24) with it (no torque sent)
+    "reference_law": {"control/sync.py", "analysis/lyapunov.py"},
     "follower_law": {"control/sync.py"},
     "nullspace_completion": {"control/sync.py"},  # a redundant follower's null space (28)
     "make_side": {"control/sync.py", "fast/pose.py"},  # the fused path: other terms only

@@ -90,10 +90,10 @@ def predict_virtual_error(sc: Scenario, t: Array) -> Array:
 def impulse_response_l1(sc: Scenario) -> float:
     """``||h||_1 = int_0^inf ||h(t)||_2 dt`` for ``h`` of ``(s^2 I + s L1 + L2)^-1``.
 
-    ``h(k dt)`` is the first block of ``expm(Av dt)^k [0; I]``; the powers are built by
-    doubling (each pass appends ``step^(2^m)`` times the ones so far) and their spectral
-    norms taken in one batched SVD. No eigendecomposition: a defective ``Av`` (critical
-    damping, ``L1^2 = 4 L2``) is as exact as any other.
+    ``h(k dt)`` is the first block of ``step^k [0; I]`` with ``step = expm(Av dt)``; the
+    powers are built by doubling (pass ``m`` appends ``step^(2^m)`` times the ``2^m`` so
+    far) and their spectral norms taken in one batched SVD. No eigendecomposition: a
+    defective ``Av`` (critical damping, ``L1^2 = 4 L2``) is as exact as any other.
     """
     n = sc.leader.n
     L1, L2 = sc.virtual.L1, sc.virtual.L2

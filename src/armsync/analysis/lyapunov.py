@@ -16,8 +16,9 @@ r"""Lyapunov functions of [1]_ evaluated along a run, with analytic and numerica
 (30) is written for every follower law and every controller model: ``v`` is the
 feed-forward velocity (0 for the paper's law), and the last term of (30) becomes
 ``s_q^T (tau - tau^*)`` with ``s_q = J^{-1} s`` and ``tau^*`` the law's torque with the
-plant's own model (the regressor of the arm at the joint reference times the plant's
-parameters): every model error, and the ``F_c - F`` of ``friction_model = "zero"``, is in
+plant's own model (the regressor of the arm times the plant's parameters, at the joint
+reference of the reference that :func:`~armsync.control.sync.reference_law` forms from the
+record): every model error, and the ``F_c - F`` of ``friction_model = "zero"``, is in
 it; for the paper's law with an exact model it is (30) exactly. The adaptive law adds
 ``V_theta = 1/2 theta~^T Gamma^-1 theta~`` over its adapted parameters,
 ``theta~ = theta^ - theta_plant``, with ``dV_theta = theta~^T Gamma^-1 dtheta^`` from (A2)
@@ -97,7 +98,7 @@ def lyapunov_along(result: Result) -> LyapunovSeries:
         q, dq = result["q"][k], result["dq"][k]
         op = opspace_terms(sc.follower, q, dq)
         sk, ek = s[k], e[k]
-        # the reference the run's law formed at this sample: the law itself, not a copy
+        # the reference of Eq. 22-24 as the run's law formed it: the law, not a copy of it
         a_ref = reference_acceleration(e_v[k], z[k], dx_v[k], dx_m[k], L1, L2, P["ref_law"])
         dy_v, ddy_v = reference_law(P, result["x_v"][k], dx_v[k], a_ref, result["x"][k],
                                     result["dx"][k], op.J, op.M_x, op.C_x, op.F_x, op.g_x)[3:]
