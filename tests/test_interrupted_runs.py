@@ -10,38 +10,66 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from armsync import load_result
+from tests.waiting import Lines
+
+#: The simulated time the run has recorded when the signal is sent [s].
+READY_T_S = 1.0
+#: What the watched run prints on stderr then.
+READY = "test: the run has recorded its sample at t = 1 s"
+#: ``python -m armsync`` whose sampled run says when it has recorded its sample at
+#: READY_T_S: the Python loop reports no progress before its end, so a thread watches the
+#: rows it fills (written whole, ``tau`` last: armsync.engines.state.recorded).
+WATCHED_RUN = f"""
+import inspect, sys, threading, time
+import numpy as np
+import armsync.engines.sampled as engine
+
+python_loop = engine.python_loop
+
+def watched(backend):
+    loop = python_loop(backend)
+
+    def sampled_loop(*args):
+        given = inspect.signature(loop.sampled_loop).bind(*args).arguments
+        out, k = given["out"], int(np.searchsorted(given["times"], {READY_T_S}))
+
+        def watch():
+            while not np.isfinite(out[k, -1, 0]):
+                time.sleep(0.005)
+            print({READY!r}, file=sys.stderr, flush=True)
+
+        threading.Thread(target=watch, daemon=True).start()
+        return loop.sampled_loop(*args)
+
+    return loop._replace(sampled_loop=sampled_loop)
+
+engine.python_loop = watched
+from armsync.entry import main
+sys.exit(main())
+"""
 
 
 def _restore_sigint() -> None:  # a background job's children inherit SIGINT ignored
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def _cpu_s(pid: int) -> float:
-    """CPU seconds used by process ``pid`` (user + system), whatever the machine's load."""
-    import os
-
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
 def _interrupt(out: Path, sig: int, *options: str) -> tuple[int, str]:
-    proc = subprocess.Popen([sys.executable, "-m", "armsync", "run", "paper", "--out", str(out),
-                             "--quiet", *options], stderr=subprocess.PIPE, text=True,
-                            preexec_fn=_restore_sigint)
-    deadline = time.monotonic() + 90
-    while _cpu_s(proc.pid) < 3.0 and time.monotonic() < deadline:  # imports take ~1.3 s
-        time.sleep(0.1)
+    proc = subprocess.Popen([sys.executable, "-c", WATCHED_RUN, "run", "paper", "--out",
+                             str(out), "--quiet", *options], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_restore_sigint)
+    assert proc.stderr is not None
+    err = Lines(proc.stderr)
+    err.wait_for(READY, f"the run's sample at t = {READY_T_S} s")
     assert proc.poll() is None, "the run ended before the signal"
     proc.send_signal(sig)
-    _, err = proc.communicate(timeout=120)
-    return proc.returncode, err
+    proc.wait(timeout=120)
+    return proc.returncode, err.text()
 
 
 @pytest.mark.parametrize(("sig", "options", "word"), [
@@ -59,7 +87,7 @@ def test_a_signal_mid_run_keeps_the_run_up_to_there(
     assert metrics["status"] == "interrupted"
     result = load_result(out)
     assert result.status == "interrupted"
-    assert 0.5 < result.t_end_s < 200.0
+    assert READY_T_S - 1e-9 <= result.t_end_s < 200.0  # the sample seen, or later
     np.testing.assert_allclose(np.diff(result.t), 1e-3, rtol=1e-6)  # every sample up to there
     assert np.all(np.isfinite(result["tau"])) and np.all(np.isfinite(result["x"]))
     assert (out / "figure2.png").stat().st_size > 0

@@ -2,18 +2,20 @@
 
 The loop test runs a sender subprocess (``python -m armsync.live.udp --role sender``) on
 127.0.0.1 and the receiver here, for 1.3 s at 1 kHz, with the paper scenario and with
-so101-to-ur5 (a recorded leader, n_m != n, MuJoCo). Its bounds are loose on purpose: the
-machine has 2 cores and may be loaded; speed is measured in docs/embedding.md, not here.
+so101-to-ur5 (a recorded leader, n_m != n, MuJoCo). What it checks holds however the
+machine's load delays the processes (its counters account for every datagram and tick;
+the watchdog's stop is the tick its rule names); speed is measured in docs/embedding.md,
+not here.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import select
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -32,19 +34,38 @@ TAIL_S = 0.3
 #: The watchdog's timeout in the loop test: the scenario's 20 ms is shorter than a stall
 #: of the sender process on a loaded 2-core machine; the behaviour tested is the same.
 TIMEOUT_S = 0.1
-#: Ticks the watchdog may fire late (a tick delayed by the scheduler) [s].
-SAFE_SLACK_S = 0.05
-#: Fraction of the datagrams that must arrive (loopback loses none unless the receiver
-#: stalls long enough to fill its socket buffer).
-MIN_RECEIVED = 0.9
 #: The first sample used is among the first few (the sender starts when the loop is ready).
 FIRST_SEQ = 50
-#: The period's mean must be within this of 1 ms (late ticks are caught up, not skipped).
-PERIOD_TOL = 0.1
 
 
 def _bits(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
+
+
+def all_accounted_for(s: dict[str, float], seq: np.ndarray) -> None:
+    """Datagrams ``0 .. seq[-1]`` (the newest used) were each read or dropped by the kernel.
+
+    Loopback loses none, but the socket's buffer fills while the receiver is stalled (a
+    loaded machine); the kernel counts what it drops (``overflow``: SO_RXQ_OVFL, Linux).
+    """
+    assert s["received"] + s["overflow"] == seq[-1] + 1, s
+    assert s["received_fraction"] == min(1.0, s["received"] / (seq[-1] - seq[0] + 1))
+
+
+def watchdog_entry(t: np.ndarray, present: np.ndarray, timeout: float, max_missed: int) -> int:
+    """The tick at which the watchdog's rule enters safe mode (``len(t)``: none).
+
+    armsync.control.safety.watchdog, from the records: no valid sample for more than
+    ``timeout`` (from the first tick if none came), more than ``max_missed`` ticks in a
+    row without one, or a gap of more than ``timeout`` between two ticks.
+    """
+    since, missed = t[0], 0
+    for k in range(len(t)):
+        since, missed = (t[k], 0) if present[k] else (since, missed + 1)
+        gap = t[k] - t[k - 1] if k else 0.0
+        if t[k] - since > timeout or missed > max_missed or gap > timeout:
+            return k
+    return len(t)
 
 
 def test_a_datagram_carries_seq_stamp_and_positions_bit_for_bit() -> None:
@@ -92,7 +113,7 @@ def test_the_inbox_keeps_the_newest_and_counts_old_and_bad_datagrams() -> None:
                 tx.sendto(item if isinstance(item, bytes) else
                           encode(item, float(item), 0.01 * np.array([item, -item], float)),
                           rx.getsockname())
-            time.sleep(0.05)  # loopback delivery
+            assert select.select([rx], [], [], 60.0)[0], "awaited the datagrams on loopback"
 
         send(5, 3, b"garbage", 7, 6)
         seq, stamp, q = inbox.drain()  # type: ignore[misc]
@@ -144,12 +165,13 @@ def live(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory) -> tuple:
 def test_most_datagrams_arrive_and_are_the_sent_positions_bit_for_bit(live: tuple) -> None:
     run, samples = live
     s, r = run.stats, run.records
-    assert s["received_fraction"] > MIN_RECEIVED and s["received"] <= SENT
+    assert s["received"] <= SENT
     assert s["bad"] == 2  # the two bad datagrams were counted and dropped
     assert 0 <= s["lost"] <= SENT - s["received"]
     used = r["seq"] >= 0
     seq = r["seq"][used]
     assert seq[0] < FIRST_SEQ and np.all(np.diff(seq) > 0)  # the first few, never back
+    all_accounted_for(s, seq)
     assert s["new_samples"] == used.sum() and s["received"] - s["dropped"] == used.sum()
     assert np.array_equal(_bits(r["q_m"][used]), _bits(samples[seq]))
     assert np.all(np.isnan(r["q_m"][~used]))
@@ -160,15 +182,18 @@ def test_the_loop_commands_finite_torques_then_the_watchdog_stops_the_follower(
     run, _ = live
     s, r = run.stats, run.records
     assert np.all(np.isfinite(r["tau"])) and np.all(np.isfinite(r["q"]))
-    after = s["safe_mode_s"] - s["last_sample_s"]
-    assert abs(after - TIMEOUT_S) <= SAFE_SLACK_S, (run.events, s)
+    # safe mode at the tick the watchdog's rule names, after the stream (latched)
+    max_missed = math.floor(TIMEOUT_S * scenario.simulation.sample_rate_hz + 1e-9) + 1
+    entry = watchdog_entry(r["t"], r["seq"] >= 0, TIMEOUT_S, max_missed)
+    assert entry < len(r["t"]) and s["safe_mode_s"] == r["t"][entry], (run.events, s)
+    assert s["safe_mode_s"] > s["last_sample_s"], (run.events, s)
     assert [e["event"] for e in run.events] == ["safe-mode"], run.events
     assert "leader sample" in str(run.events[0]["reason"])  # the timeout or the count
     model, damping = scenario.controller_follower, scenario.safety.stop_damping
     stop = np.array([model.gravity(q) - damping * dq for q, dq in zip(r["q"], r["dq"],
                                                                       strict=True)])
     safe = r["t"] >= s["safe_mode_s"]
-    assert safe.sum() > 0.5 * (TAIL_S - TIMEOUT_S - SAFE_SLACK_S) * RATE_HZ  # in safe mode
+    assert safe.sum() == len(r["t"]) - entry  # in safe mode from there to the end
     np.testing.assert_allclose(r["tau"][safe], stop[safe], rtol=1e-12, atol=1e-12)
     streaming = r["t"] <= s["last_sample_s"]
     gap = np.abs(r["tau"][streaming] - stop[streaming]).max(axis=1)
@@ -182,7 +207,15 @@ def test_the_statistics_are_there_and_sane(live: tuple) -> None:
     assert set(r) == set(RECORDS)
     n_ticks = round((SENT / RATE_HZ + TAIL_S) * RATE_HZ)
     assert s["ticks"] == len(r["t"]) == n_ticks and 0 <= s["late_ticks"] < n_ticks
-    assert abs(s["period_mean_ms"] - 1e3 / RATE_HZ) < PERIOD_TOL * 1e3 / RATE_HZ, s
+    # on the grid t0 + k / rate: no tick before its deadline; late = woken after the next
+    # deadline (a 1 ns margin: rounding); the mean period over every tick. (How late, a
+    # matter of the machine's load, is measured in docs/embedding.md.)
+    deadline = np.arange(n_ticks) / RATE_HZ
+    assert np.all(r["t"] >= deadline - 1e-9), np.flatnonzero(r["t"] < deadline - 1e-9)
+    late_after = r["t"] - (deadline + 1 / RATE_HZ)
+    assert np.sum(late_after > 1e-9) <= s["late_ticks"] <= np.sum(late_after > -1e-9), s
+    assert s["period_mean_ms"] == pytest.approx(1e3 * (r["t"][-1] - r["t"][0]) / (n_ticks - 1),
+                                                rel=1e-9)  # the mean over every tick
     assert 0 <= s["period_std_ms"] and s["period_mean_ms"] <= s["period_p99_ms"] \
         <= s["period_max_ms"]
     assert 0 < s["step_mean_us"] <= s["step_max_us"] and s["step_p99_us"] <= s["step_max_us"]
@@ -198,9 +231,10 @@ def test_the_statistics_are_there_and_sane(live: tuple) -> None:
 SO101_SENT = 1000
 #: The recording's stamps are float32-rounded seconds; a stamp within this of a tick has passed.
 STAMP_TOL = 1e-9
-#: |x - x_m| at the last sample [m]: about 0.02-0.04 live and in armsync.simulate; the
-#: mapping's offset alone is 0.47 m, so an unmapped leader would fail this.
-SYNC_MAX_M = 0.1
+#: |x - (A x_m + o)| at the last sample [m]: armsync.simulate gives 0.0246 at t = 0.999 s,
+#: five live runs 0.0243-0.0250; a factor 2 either way. The mapping's offset alone is
+#: 0.47 m, so an unmapped leader would fail this.
+SYNC_MIN_M, SYNC_MAX_M = 0.012, 0.05
 
 
 @pytest.fixture(scope="module")
@@ -235,11 +269,12 @@ def test_a_recorded_leader_streams_held_over_udp_to_a_mujoco_follower_of_other_s
     held = np.array([np.flatnonzero(data.t <= k / RATE_HZ + STAMP_TOL)[-1]
                      for k in range(SO101_SENT)])
     assert held[0] == 0 and held[-1] == 29  # 1 s of a 30 fps recording
-    assert s["received_fraction"] > MIN_RECEIVED and s["received"] <= SO101_SENT
+    assert s["received"] <= SO101_SENT
     assert s["bad"] == 0 and 0 <= s["lost"] <= SO101_SENT - s["received"]
     used = r["seq"] >= 0
     seq = r["seq"][used]
     assert seq[0] < FIRST_SEQ and seq[-1] < SO101_SENT and np.all(np.diff(seq) > 0)
+    all_accounted_for(s, seq)
     assert np.array_equal(_bits(r["q_m"][used]), _bits(data.q[held[seq]]))
     # the follower is the scenario's plant at the simulator's start: IK of initial.x, at rest
     q0 = sc.follower.inverse_kinematics(np.asarray(sc.initial.x))
@@ -252,7 +287,7 @@ def test_a_recorded_leader_streams_held_over_udp_to_a_mujoco_follower_of_other_s
     wm = sc.workspace_map
     assert s["sync_error_m"] == pytest.approx(np.linalg.norm(x - (wm.A @ x_m + wm.o)),
                                               rel=1e-12)
-    assert 0 < s["sync_error_m"] < SYNC_MAX_M < np.linalg.norm(x - x_m)
+    assert SYNC_MIN_M < s["sync_error_m"] < SYNC_MAX_M < np.linalg.norm(x - x_m), s
     # streamed at 1 kHz, the 30 fps recording has no gap: safe mode only after the stream
     assert [e["event"] for e in run.events] == ["safe-mode"], run.events
     assert s["safe_mode_after_last_ms"] >= 0.0, (run.events, s)

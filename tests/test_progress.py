@@ -16,9 +16,14 @@ import sys
 import termios
 from pathlib import Path
 
-#: Runs the CLI with the bar's one-second delay removed (so that a short task reports).
-NO_DELAY = ("import sys, armsync.progress as p; p.DELAY_S = 0.0; from armsync.cli import "
-            "main; sys.exit(main(sys.argv[1:]))")
+#: Runs the CLI with the bar's delay (1 s) set to ``{}`` seconds.
+WITH_DELAY = ("import sys, armsync.progress as p; p.DELAY_S = {}; from armsync.cli import "
+              "main; sys.exit(main(sys.argv[1:]))")
+#: No delay: a short task reports.
+NO_DELAY = WITH_DELAY.format(0.0)
+#: A delay longer than any command here takes, however loaded the machine (a report can
+#: take more than the real second on a busy one).
+LONG_DELAY = WITH_DELAY.format(3600.0)
 RUN = ["run", "paper", "--mode", "continuous", "--t-end", "0.5"]
 LINE = re.compile(r"^paper: +(\d+)% \(t = (\d+\.\d\d)/0\.50 s simulated, \d+ s\)$")
 
@@ -46,11 +51,17 @@ def test_a_redirected_log_gets_plain_lines_and_no_bar(tmp_path: Path) -> None:
 
 
 def test_a_short_command_in_a_log_prints_nothing(tmp_path: Path) -> None:
+    run = _run_dir(tmp_path)
     log = tmp_path / "stderr.log"
-    with log.open("wb") as f:  # the real delay: a report takes well under a second
-        assert _cli(None, ["report", str(_run_dir(tmp_path))], f.fileno(), tmp_path) == 0
+    with log.open("wb") as f:  # a command that ends within the delay
+        assert _cli(LONG_DELAY, ["report", str(run)], f.fileno(), tmp_path) == 0
     assert log.read_text() == ""
-    assert (tmp_path / "run" / "report.html").is_file()
+    assert (run / "report.html").is_file()
+    with log.open("wb") as f:  # the same report without the delay: it has steps to report
+        assert _cli(NO_DELAY, ["report", str(run)], f.fileno(), tmp_path) == 0
+    lines = log.read_text().splitlines()
+    assert lines and all(re.match(r"^report: +\d+% \(\d+/\d+ step, \d+ s\)$", line)
+                         for line in lines), lines
 
 
 def _run_dir(tmp_path: Path) -> Path:

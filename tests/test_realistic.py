@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,6 +25,11 @@ SAME_PHYSICS_TOL = 1e-10
 T_COMPARE = 5.0
 #: Safety factor on the quasi-static mismatch estimate for the closed loops' transients.
 MISMATCH_SAFETY = 3.0
+#: max over T_COMPARE of |x - x_ode|, |x_m - x_m,ode| with MuJoCo's plant [m]: measured
+#: 1.41e-5 (the follower; the leader 4.1e-6), the lost coupling's physics, not round-off; a
+#: factor 2 either way. mismatch_bound's quasi-static estimate (2.4e-3) is 170 times that: a
+#: gap 100 times larger would pass it, so it only checks the measure's order.
+MUJOCO_GAP_M = (7e-6, 3e-5)
 
 
 def sampled(paper: Scenario, **changes: object) -> Scenario:
@@ -68,7 +74,8 @@ def test_ode_and_mujoco_agree_within_the_rotor_coupling_mismatch(paper: Scenario
     assert mj.status == "ok"
     gap = max(float(np.max(np.linalg.norm(mj[k] - ode[k], axis=1))) for k in ("x", "x_m"))
     bound = mismatch_bound(ode)
-    assert 0.0 < gap <= bound < 1e-2, (gap, bound)  # measured 1.4e-5 m, bound 2.4e-3 m
+    low, high = MUJOCO_GAP_M
+    assert low < gap < high < bound < 1e-2, (gap, bound)
 
 
 def test_without_the_mismatch_ode_and_mujoco_agree_to_round_off(paper: Scenario) -> None:
@@ -157,7 +164,9 @@ def test_actuator_limits_are_never_exceeded(paper: Scenario) -> None:
     assert np.any(np.abs(r["tau_cmd"]) > np.abs(r["tau"]) + 1.0)
 
 
-def test_mujoco_instability_stops_with_a_clear_failure(paper: Scenario) -> None:
+def test_mujoco_instability_stops_with_a_clear_failure(
+        paper: Scenario, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)  # MuJoCo appends its warning to ./MUJOCO_LOG.TXT
     sc = dataclasses.replace(
         with_sim(paper, mode="sampled", t_end=1.0),
         leader_control=dataclasses.replace(paper.leader_control, K_p=1e9 * np.eye(2),
@@ -165,7 +174,12 @@ def test_mujoco_instability_stops_with_a_clear_failure(paper: Scenario) -> None:
         plant=PlantSettings(backend="mujoco", timestep=1e-3, integrator="Euler"))
     r = armsync.simulate(sc)
     assert r.status == "diverged" and r.failure is not None
-    assert r.failure.arm in ("leader", "virtual", "follower") and r.t.size < 1001
+    # the leader's stiff gains command a torque MuJoCo refuses at the first step (a NaN or
+    # huge ctrl): the leader is named, MuJoCo's warning said, the run kept up to there
+    assert r.failure.arm == "leader", r.failure
+    assert r.failure.reason.startswith("MuJoCo warning mjWARN_") and \
+        "on the leader arm" in r.failure.reason, r.failure
+    assert r.failure.t_s < 0.01 and r.t[-1] < r.failure.t_s <= r.t[-1] + 1e-3  # measured 1 ms
 
 
 def test_realistic_scenarios_run_and_report_hardware() -> None:

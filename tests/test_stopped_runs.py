@@ -142,21 +142,29 @@ def test_a_closed_pipe_is_not_a_bug() -> None:
 
 def test_ctrl_c_during_a_run_is_a_clean_exit(tmp_path: Path) -> None:
     import signal
-    import time
+
+    from armsync.atomic import LOCK, MANIFEST
+    from tests.waiting import wait_until
 
     out = tmp_path / "out"
     slow = _write(tmp_path, "slow.toml", 'base = "paper"\n[simulation]\nbackend = "numpy"\n'
-                  'mode = "sampled"\nt_end = 600.0\n')  # 10 min simulated: longer than 8 s
+                  'mode = "sampled"\nt_end = 600.0\n')  # 10 min simulated: never reached
     # a shell's background job ignores SIGINT, and a child inherits that: give it Ctrl-C back
     proc = subprocess.Popen([sys.executable, "-m", "armsync", "run", str(slow), "--out",
                              str(out)], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
                             text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    time.sleep(8.0)  # imports done, the numpy run under way
+    try:  # its manifest written: imports done, the directory locked, the run under way
+        wait_until(lambda: (out / MANIFEST).is_file(), f"{out / MANIFEST} (the run started)",
+                   proc=proc)
+    except AssertionError as exc:
+        proc.kill()
+        raise AssertionError(f"{exc}; its stderr:\n{proc.communicate()[1]}") from None
+    assert (out / LOCK).read_text().strip() == str(proc.pid)  # this run's lock, to be removed
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
-    assert not (out / ".armsync.lock").exists()
+    assert not (out / LOCK).exists()
 
 
 def test_a_missing_optional_dependency_names_the_extra(tmp_path: Path) -> None:

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
+import contextlib
 import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -15,6 +14,7 @@ import pytest
 
 from armsync.cli import main
 from armsync.sweep import SweepError, builtin_sweep_path, builtin_sweeps, load_sweep, run_sweep
+from tests.waiting import wait_until
 
 FAST = '''name = "fast"
 base = "paper"
@@ -33,7 +33,7 @@ count = 2
 '''
 
 #: Points slow enough for a kill to land mid-sweep: the realistic loop run by the numpy
-#: backend (~0.6 s a point here, against the 50 ms polling period of the test).
+#: backend (~0.6 s a point here; the kill follows the second point's file at once).
 SLOW = '''name = "slow"
 base = "paper"
 seed = 3
@@ -115,20 +115,17 @@ def test_killed_sweep_resumes_without_rerunning_finished_points(tmp_path: Path) 
     out = tmp_path / "killed"
     proc = subprocess.Popen([sys.executable, "-m", "armsync.cli", "sweep", str(path), "--out",
                              str(out), "--workers", "1", "--quiet"], start_new_session=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list((out / "points").glob("*.json"))
-                                         if (out / "points").exists() else []) < 2:
-        time.sleep(0.05)
-    seen = time.perf_counter()
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    latency = time.perf_counter() - seen + 0.05  # the polling period bounds the rest
-    # the kill lands mid-sweep when it comes sooner than a point takes: say so, not assume
-    shortest = min(json.loads(f.read_text())["wall_time_s"]
-                   for f in (ref / "points").glob("*.json"))
-    assert latency < shortest, f"the kill took {latency:.3f} s, a point {shortest:.3f} s"
+    try:
+        wait_until(lambda: len(list((out / "points").glob("*.json"))) >= 2,
+                   "the second finished point of the sweep", proc=proc)
+    finally:
+        with contextlib.suppress(ProcessLookupError):  # (the sweep and its workers)
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
     done = {f.name: f.read_bytes() for f in (out / "points").glob("*.json")}
-    assert 2 <= len(done) < 6 and not (out / "results.parquet").exists()
+    # the kill landed mid-sweep (4 points, about 2 s, were left when it was sent): say so
+    assert 2 <= len(done) < 6, f"the kill came after {len(done)} of the 6 points"
+    assert not (out / "results.parquet").exists()
     assert not list((out / "points").glob(".*.tmp"))  # atomic: no partial files left
     assert main(["sweep", str(path), "--out", str(out), "--workers", "2", "--quiet"]) == 0
     for name, content in done.items():  # finished points were not rerun

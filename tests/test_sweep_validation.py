@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from armsync.cli import main
+from tests.waiting import wait_until
 
 HEAD = 'name = "v"\nbase = "paper"\n'
 
@@ -55,14 +56,21 @@ def _sweep_file(tmp_path: Path) -> Path:
     return path
 
 
-@pytest.mark.parametrize("kind", ["no-scheme", "nobody-listens", "not-dask"])
-def test_a_wrong_scheduler_is_exit_2_within_seconds(tmp_path: Path,
-                                                    capsys: pytest.CaptureFixture[str],
-                                                    kind: str) -> None:
+@pytest.mark.parametrize(("kind", "message"), [
+    ("no-scheme", "expected an address like tcp://host:8786"),
+    ("nobody-listens", "no Dask scheduler answered at {address} within 1 s"),
+    ("not-dask", "no Dask scheduler answered at {address} within 1 s"),
+], ids=["no-scheme", "nobody-listens", "not-dask"])
+def test_a_wrong_scheduler_is_exit_2_within_seconds(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+        kind: str, message: str) -> None:
+    """The wait for a scheduler is bounded by CONNECT_TIMEOUT_S (1 s here): the message says so."""
     import socket
     import threading
-    import time
 
+    import armsync.sweep_dask
+
+    monkeypatch.setattr(armsync.sweep_dask, "CONNECT_TIMEOUT_S", 1)
     server = socket.socket()
     server.bind(("127.0.0.1", 0))
     port = server.getsockname()[1]
@@ -81,15 +89,15 @@ def test_a_wrong_scheduler_is_exit_2_within_seconds(tmp_path: Path,
     else:
         server.close()  # nobody listens on that port
     address = {"no-scheme": f"127.0.0.1:{port}"}.get(kind, f"tcp://127.0.0.1:{port}")
-    start = time.monotonic()
     try:
         code = main(["sweep", str(_sweep_file(tmp_path)), "--out", str(tmp_path / "out"),
                      "--quiet", "--scheduler", address])
     finally:
         server.close()
-    assert code == 2 and time.monotonic() - start < 30.0
     err = capsys.readouterr().err
+    assert code == 2, err
     assert "--scheduler: " in err and "Traceback" not in err and address in err
+    assert message.format(address=address) in err
 
 
 def test_resume_does_not_trust_the_directory(tmp_path: Path,
@@ -149,22 +157,20 @@ def test_sigterm_stops_every_worker_and_the_sweep_resumes(tmp_path: Path) -> Non
     import signal
     import subprocess
     import sys
-    import time
 
     path, out = _slow_sweep(tmp_path), tmp_path / "out"
     argv = [sys.executable, "-m", "armsync", "sweep", str(path), "--out", str(out), "--quiet",
             "--workers", "2"]
     proc = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(list((out / "points").glob("*.json"))) < 1:
-        time.sleep(0.2)
+    wait_until(lambda: list((out / "points").glob("*.json")), "the sweep's first point",
+               proc=proc)
     workers = _children(proc.pid)
     assert len(workers) >= 2
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "terminated" in err and "Traceback" not in err
-    time.sleep(1.0)
-    assert not [w for w in workers if _alive(w)]  # no orphaned, blocked worker
+    wait_until(lambda: not [w for w in workers if _alive(w)],  # no orphaned, blocked worker
+               f"the end of the sweep's worker processes {workers}")
     done = len(list((out / "points").glob("*.json")))
     assert 1 <= done < 8 and not (out / ".armsync.lock").exists()
     assert subprocess.run(argv, capture_output=True, timeout=300).returncode == 0  # resumed
@@ -176,15 +182,13 @@ def test_a_killed_worker_is_retried_not_a_bug(tmp_path: Path) -> None:
     import signal
     import subprocess
     import sys
-    import time
 
     path, out = _slow_sweep(tmp_path, 12), tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "armsync", "sweep", str(path), "--out",
                              str(out), "--quiet", "--workers", "2"], stderr=subprocess.PIPE,
                             text=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(list((out / "points").glob("*.json"))) < 1:
-        time.sleep(0.1)
+    wait_until(lambda: list((out / "points").glob("*.json")), "the sweep's first point",
+               proc=proc)
     import os
 
     os.kill(_children(proc.pid)[0], signal.SIGKILL)  # the sweep has 11 points left
