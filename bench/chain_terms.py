@@ -18,9 +18,9 @@ import numba
 import numpy as np
 import pinocchio as pin
 
+from armsync.config.files import load_scenario
 from armsync.models.chain import all_terms, chain_of, forward_dynamics_terms
 from armsync.models.pinocchio_arm import PinocchioArm
-from armsync.scenario import load_scenario
 
 CALLS = 10000
 REPEATS = 21

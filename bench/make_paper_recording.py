@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from armsync.atomic import write_text_atomic
-from armsync.scenario import load_scenario
-from armsync.simulator import simulate
+from armsync.config.files import load_scenario
+from armsync.engines.simulator import simulate
 
 OUT = Path(__file__).resolve().parents[1] / "src" / "armsync" / "scenarios" / "data"
 

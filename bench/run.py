@@ -30,10 +30,10 @@ sys.path.insert(0, str(Path(__file__).parent))
 import baseline_numpy  # noqa: E402
 
 import armsync  # noqa: E402
-from armsync.animate import animate, frame_count  # noqa: E402
 from armsync.config import SOURCES  # noqa: E402
-from armsync.controller import SyncController  # noqa: E402
 from armsync.errors import InputError  # noqa: E402
+from armsync.live.controller import SyncController  # noqa: E402
+from armsync.outputs.animate import animate, frame_count  # noqa: E402
 from armsync.report import build_report  # noqa: E402
 
 STEPS = 20_000
@@ -122,7 +122,7 @@ def bare_mujoco_loop(sc) -> float:  # type: ignore[no-untyped-def]
     """Seconds of the ``mj_step`` calls a MuJoCo run makes, and nothing else."""
     import mujoco
 
-    from armsync.plants import planar2_mjcf
+    from armsync.engines.plants import planar2_mjcf
 
     hw = sc.plant
     models = [mujoco.MjModel.from_xml_string(planar2_mjcf(a, hw.timestep, hw.integrator))
@@ -239,7 +239,7 @@ def live_udp(name: str, duration: float) -> str:
 
 def issue14_rows() -> list[tuple[str, str]]:
     """The rows of issue 14 (realistic and MuJoCo runs, the baseline, a batch), kept."""
-    from armsync.hardware import PlantSettings
+    from armsync.config.hardware import PlantSettings
 
     rows = []
     paper = armsync.load_scenario("paper")

@@ -13,7 +13,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from armsync.sweep import load_sweep
+from armsync.studies.sweep import load_sweep
 
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
 values = ", ".join(f"{1.0 + k * 1e-3:.4f}" for k in range(n))

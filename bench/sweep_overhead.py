@@ -9,7 +9,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from armsync.sweep import load_sweep, run_sweep
+from armsync.studies.sweep import load_sweep, run_sweep
 
 SWEEP = '''name = "overhead"
 base = "paper"

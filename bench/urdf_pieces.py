@@ -17,11 +17,11 @@ import numpy as np
 
 import armsync
 from armsync.control.params import initial_virtual_state
-from armsync.engines.loop import make_loop
 from armsync.engines.params import loop_args
-from armsync.engines.state import initial_state, jacobian_det, split_sizes, state_sizes
+from armsync.loop.compose import make_loop
+from armsync.loop.state import initial_state, jacobian_det, split_sizes, state_sizes
 from armsync.models import urdf_terms as U
-from armsync.opspace import opspace_from_joint
+from armsync.models.opspace import opspace_from_joint
 
 N = 20_000
 LOOP = make_loop(U.kinematics, U.terms, U.joint_terms, U.singularity, regressor=None,

@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from armsync.config.files import load_scenario
 from armsync.models.pinocchio_arm import PinocchioArm
-from armsync.scenario import load_scenario
 
 
 @functools.cache

@@ -8,7 +8,7 @@ import pytest
 
 import armsync
 from armsync.config import Scenario
-from armsync.result import Result
+from armsync.results.result import Result
 
 
 def with_sim(sc: Scenario, **changes: object) -> Scenario:

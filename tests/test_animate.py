@@ -1,4 +1,4 @@
-"""armsync.animate: arm polylines, frames of a finished run, GIF/MP4 output, errors."""
+"""armsync.outputs.animate: arm polylines, frames of a finished run, GIF/MP4 output, errors."""
 
 from __future__ import annotations
 
@@ -10,14 +10,15 @@ import pytest
 from matplotlib.colors import to_rgb
 from PIL import Image
 
-import armsync.animate_scene as anim
-from armsync.animate import animate, frame_count, frame_times
+import armsync.outputs.animate_scene as anim
+from armsync.config.files import load_scenario
+from armsync.engines.simulator import simulate
 from armsync.models import Planar2
 from armsync.models.pinocchio_arm import PinocchioArm
-from armsync.outputs import read_timeseries, save_result
-from armsync.result import Result
-from armsync.scenario import load_scenario
-from armsync.simulator import simulate
+from armsync.outputs.animate import animate, frame_count, frame_times
+from armsync.outputs.run_dir import save_result
+from armsync.results.result import Result
+from armsync.results.timeseries import read_timeseries
 from tests.test_pinocchio_arm import planar2_urdf
 
 #: link_points and fk evaluate the same kinematics: round-off only.
@@ -128,7 +129,7 @@ def test_ur5_link_points_end_at_the_tool_and_keep_link_lengths() -> None:
 # -- frames --------------------------------------------------------------------------
 
 def test_effective_speed_is_the_playback_speed_of_capped_frames() -> None:
-    from armsync.animate import effective_speed
+    from armsync.outputs.animate import effective_speed
 
     full = frame_times(0.0, 30.0, fps=25.0, speed=2.0)
     assert effective_speed(full, 25.0, 2.0) == pytest.approx(2.0)
@@ -158,7 +159,7 @@ def test_read_timeseries_gives_the_signals_back(paper_run: tuple[Path, Result]) 
 def test_drawn_tool_points_are_the_logged_tips(paper_run: tuple[Path, Result],
                                                ur_run: tuple[Path, Result]) -> None:
     for (directory, result), fps in ((paper_run, PAPER_FPS), (ur_run, UR_FPS)):
-        tracks = anim._load_tracks(directory, lambda t0, t1, fps=fps: frame_times(
+        tracks = anim.load_tracks(directory, lambda t0, t1, fps=fps: frame_times(
             t0, t1, fps=fps, speed=1.0))
         rows = np.searchsorted(result.t, tracks.t_frames - 1e-9)
         assert np.allclose(result.t[rows], tracks.t_frames, atol=1e-9)
@@ -215,7 +216,7 @@ def test_max_frames_caps_the_gif_and_mp4_can_be_skipped(
 
 def test_ur5_to_ur10_animation_is_3d(ur_run: tuple[Path, Result]) -> None:
     directory, _ = ur_run
-    tracks = anim._load_tracks(directory, lambda t0, t1: frame_times(t0, t1, fps=UR_FPS,
+    tracks = anim.load_tracks(directory, lambda t0, t1: frame_times(t0, t1, fps=UR_FPS,
                                                                      speed=UR_SPEED))
     assert tracks.dim == 3
     assert all(arm.tool_axes is not None for arm in tracks.arms)

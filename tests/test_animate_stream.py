@@ -1,4 +1,4 @@
-"""armsync.video.GifWriter: a GIF written frame by frame, read back; memory that stays flat."""
+"""armsync.outputs.video.GifWriter: a GIF written frame by frame, read back; flat memory."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ import pytest
 from matplotlib.figure import Figure
 from PIL import Image
 
-import armsync.animate_scene as anim
-from armsync.animate import animate, effective_speed, frame_times
-from armsync.outputs import save_result
-from armsync.video import GifWriter, grab_rgb, quantize
+import armsync.outputs.animate_scene as anim
+from armsync.outputs.animate import animate, effective_speed, frame_times
+from armsync.outputs.run_dir import save_result
+from armsync.outputs.video import GifWriter, grab_rgb, quantize
 from tests.test_animate import shortened
 
 T_END = 1.2
@@ -93,11 +93,11 @@ def test_animation_gif_frames_are_the_scene_on_the_palette(run_dir: Path) -> Non
     assert info["loop"] == 0
     assert frames[0].shape == (480, 640, 3)
     # the scene animate draws, at the same frames, on the same palette
-    tracks = anim._load_tracks(run_dir, lambda t0, t1: frame_times(t0, t1, fps=FPS,
+    tracks = anim.load_tracks(run_dir, lambda t0, t1: frame_times(t0, t1, fps=FPS,
                                                                    speed=SPEED))
-    scene = anim._Scene(tracks, effective_speed(tracks.t_frames, FPS, SPEED))
+    scene = anim.Scene(tracks, effective_speed(tracks.t_frames, FPS, SPEED))
     scene.freeze()
-    palette = anim._palette(scene, sorted({0, n // 2, n - 1}))
+    palette = anim.scene_palette(scene, sorted({0, n // 2, n - 1}))
     for k in (0, 1, n // 3, n - 1):
         scene.update(k)
         expected = quantize(grab_rgb(scene.fig, anim.DPI), palette).convert("RGB")

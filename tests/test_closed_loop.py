@@ -18,8 +18,8 @@ from armsync.analysis.bounds import (
 )
 from armsync.analysis.metrics import compute_metrics
 from armsync.config import Scenario
-from armsync.opspace import opspace_terms
-from armsync.result import Result
+from armsync.models.opspace import opspace_terms
+from armsync.results.result import Result
 from tests.conftest import with_sim
 from tests.oracle import joint_space_reference as oracle
 

@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from armsync.analysis.comparison import CONDITIONS, is_random, jobs_of, variant
 from armsync.cli import main
+from armsync.config.files import load_scenario
 from armsync.control.estimators import Estimator
+from armsync.engines.simulator import simulate
 from armsync.errors import InputError
 from armsync.models import Planar2
-from armsync.scenario import load_scenario
-from armsync.simulator import simulate
+from armsync.studies.comparison import CONDITIONS, is_random, jobs_of, variant
 
 #: Sample period [s], observer bandwidth [rad/s] and the sine's frequency [rad/s].
 H = 1e-3

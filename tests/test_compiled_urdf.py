@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 import armsync
-from armsync.backend import resolve_backend
 from armsync.errors import InputError
+from armsync.fast.backend import resolve_backend
 from armsync.models.pose import (
     coordinate_singularity,
     screened_singularity,

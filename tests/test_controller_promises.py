@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import armsync
-from armsync.controller import ControllerInputError, NonFiniteCommand, SyncController
+from armsync.live.controller import ControllerInputError, NonFiniteCommand, SyncController
 
 Q_M, Q, DQ = np.array([-0.92, 2.40]), np.array([-0.49, 2.54]), np.zeros(2)
 BACKENDS = ("numba", "numpy")

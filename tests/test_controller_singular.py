@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 import armsync
-from armsync.controller import ControllerInputError, NonFiniteCommand, SyncController
 from armsync.errors import InputError
+from armsync.live.controller import ControllerInputError, NonFiniteCommand, SyncController
 from armsync.models.pose import coordinate_singularity
 
 Q_M, Q, DQ = np.array([-0.92, 2.40]), np.array([-0.49, 2.54]), np.array([0.1, -0.2])

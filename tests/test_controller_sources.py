@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 
 import armsync
-from armsync.controller import ControllerInputError, NonFiniteCommand, SyncController
-from armsync.engines.state import leader_samples
 from armsync.errors import InputError
+from armsync.live.controller import ControllerInputError, NonFiniteCommand, SyncController
+from armsync.loop.state import leader_samples
 
 ESTIMATORS = ("finite-difference", "dirty-derivative", "high-gain-observer")
 SOURCES = (*ESTIMATORS, "oracle")

@@ -18,8 +18,8 @@ The rule (also in docs/README.md), by the language of a fenced block:
 - ``toml``: parsed. A first line ``# file: NAME`` writes the block to NAME in the page's
   directory, at its place in the page order. A block with a sweep key (``seed``, ``seeds``,
   ``overrides``, ``grid``, ``list``, ``random``) is loaded as a sweep file
-  (:func:`armsync.sweep.load_sweep`), any other as a complete scenario
-  (:func:`armsync.scenario.load_scenario`, so ``base = ...`` is resolved). A line
+  (:func:`armsync.studies.sweep.load_sweep`), any other as a complete scenario
+  (:func:`armsync.config.files.load_scenario`, so ``base = ...`` is resolved). A line
   ``# expect-error: TEXT`` inverts the check: loading must fail with TEXT in the message.
 - ``bash``, ``text`` and every other language: not executed.
 
@@ -220,8 +220,8 @@ def run_console(block: Block, where: Path) -> None:
 
 def check_toml(block: Block, where: Path) -> None:
     """Parse a TOML block, write it if it names a file, and load it as scenario or sweep."""
-    from armsync.scenario import load_scenario
-    from armsync.sweep import load_sweep
+    from armsync.config.files import load_scenario
+    from armsync.studies.sweep import load_sweep
 
     text = block.text
     first = text.splitlines()[0] if text.strip() else ""

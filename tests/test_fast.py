@@ -9,8 +9,8 @@ import pytest
 
 import armsync
 from armsync.config import Scenario
-from armsync.controller import SyncController
-from armsync.result import Result
+from armsync.live.controller import SyncController
+from armsync.results.result import Result
 from tests.conftest import with_sim
 
 #: Same arithmetic up to operation order (scalar 2x2 formulas vs LAPACK): differences are
@@ -108,7 +108,7 @@ def test_fused_6dof_controller_equals_numpy() -> None:
 @pytest.mark.parametrize("arm", ["leader", "follower"])
 def test_compiled_ode_plant_equals_the_numpy_plant(paper: Scenario, arm: str) -> None:
     """The hardware loop's two-link plant: compiled RK4 against the numpy RK4."""
-    from armsync.plants import OdePlant
+    from armsync.engines.plants import OdePlant
 
     model = getattr(paper, arm)
     rng = np.random.default_rng(7)

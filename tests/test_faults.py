@@ -16,11 +16,11 @@ import pytest
 import armsync
 from armsync.analysis.metrics import compute_metrics
 from armsync.config import Scenario
-from armsync.controller import NonFiniteCommand, SyncController
-from armsync.hardware import SafetySettings, SensorSettings
+from armsync.config.hardware import SafetySettings, SensorSettings
+from armsync.live.controller import NonFiniteCommand, SyncController
 from armsync.models import Planar2
-from armsync.opspace import dls_inverse
-from armsync.result import Result
+from armsync.models.opspace import dls_inverse
+from armsync.results.result import Result
 from tests.conftest import with_sim
 
 
@@ -155,13 +155,13 @@ def test_malformed_fields_exit_2_naming_the_field(tmp_path: Path, line: str, fie
 def test_a_bug_is_reported_as_internal_not_as_bad_input(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
         ) -> None:
-    import armsync.simulator
+    import armsync.engines.simulator
     from armsync.cli import main
 
     def broken(*args: object, **kwargs: object) -> None:
         raise ValueError("an internal bug")
 
-    monkeypatch.setattr(armsync.simulator, "simulate", broken)
+    monkeypatch.setattr(armsync.engines.simulator, "simulate", broken)
     assert main(["run", "paper", "--out", str(tmp_path / "o"), "--quiet"]) == 1
     err = capsys.readouterr().err
     assert "Traceback" in err and "internal error" in err and "an internal bug" in err

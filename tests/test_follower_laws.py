@@ -13,8 +13,8 @@ import armsync
 from armsync.analysis.metrics import compute_metrics
 from armsync.cli import main
 from armsync.config import FOLLOWER_LAWS
-from armsync.opspace import opspace_terms
-from armsync.result import Result
+from armsync.models.opspace import opspace_terms
+from armsync.results.result import Result
 
 
 @pytest.fixture(scope="module")

@@ -10,14 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from armsync.analysis.comparison import (
-    CONDITIONS,
-    at_bandwidth,
-    compare,
-    frontier_jobs,
-    run_frontier,
-    variant,
-)
 from armsync.analysis.frontier import (
     best_bandwidths,
     groups,
@@ -28,10 +20,18 @@ from armsync.analysis.frontier import (
 )
 from armsync.cli import main
 from armsync.config import SOURCES, Scenario
+from armsync.config.hardware import SensorSettings
 from armsync.control.estimators import bandwidth_of
+from armsync.engines.simulator import simulate
 from armsync.errors import InputError
-from armsync.hardware import SensorSettings
-from armsync.simulator import simulate
+from armsync.studies.comparison import (
+    CONDITIONS,
+    at_bandwidth,
+    compare,
+    frontier_jobs,
+    run_frontier,
+    variant,
+)
 
 #: Today's comparison table (docs/comparison.md, "equal bandwidth", ideal sensing, paper
 #: scenario, 1 kHz sampled, window [5, 25] s), as printed there: 4 significant digits.

@@ -24,7 +24,7 @@ READY_T_S = 1.0
 READY = "test: the run has recorded its sample at t = 1 s"
 #: ``python -m armsync`` whose sampled run says when it has recorded its sample at
 #: READY_T_S: the Python loop reports no progress before its end, so a thread watches the
-#: rows it fills (written whole, ``tau`` last: armsync.engines.state.recorded).
+#: rows it fills (written whole, ``tau`` last: armsync.loop.state.recorded).
 WATCHED_RUN = f"""
 import inspect, sys, threading, time
 import numpy as np
@@ -102,9 +102,9 @@ def _stop_at(t_stop: float) -> object:
 
 @pytest.mark.parametrize(("mode", "kept_s"), [("continuous", 5.0), ("realistic", 6.0)])
 def test_an_interrupt_in_each_engine_keeps_what_it_recorded(mode: str, kept_s: float) -> None:
+    from armsync.config.files import from_dict, resolve
+    from armsync.engines.simulator import simulate
     from armsync.errors import Interrupted
-    from armsync.scenario import from_dict, resolve
-    from armsync.simulator import simulate
 
     raw = resolve("paper" if mode == "continuous" else "paper-realistic")
     if mode == "realistic":  # the loop that calls progress as it goes: the numpy backend
@@ -127,9 +127,9 @@ COMPARE = ["compare", "paper", "--t-end", "6", "--seeds", "1", "--conditions", "
 
 def _counting_runs(monkeypatch: pytest.MonkeyPatch, stop_at: int | None) -> list[str]:
     """The names of the full runs (t_end 6 s) simulated from now on; Ctrl-C at ``stop_at``."""
-    import armsync.simulator
+    import armsync.engines.simulator
 
-    real = getattr(armsync.simulator.simulate, "real", armsync.simulator.simulate)
+    real = getattr(armsync.engines.simulator.simulate, "real", armsync.engines.simulator.simulate)
     ran: list[str] = []
 
     def counting(sc: object, progress: object = None) -> object:
@@ -140,7 +140,7 @@ def _counting_runs(monkeypatch: pytest.MonkeyPatch, stop_at: int | None) -> list
         return real(sc, progress)  # type: ignore[arg-type]
 
     counting.real = real  # type: ignore[attr-defined]
-    monkeypatch.setattr(armsync.simulator, "simulate", counting)
+    monkeypatch.setattr(armsync.engines.simulator, "simulate", counting)
     return ran
 
 

@@ -11,13 +11,13 @@ import pytest
 import armsync
 from armsync.analysis.metrics import compute_metrics
 from armsync.config import Scenario
-from armsync.config_link import LinkSettings
+from armsync.config.files import ScenarioError, from_dict, load_scenario, resolve
+from armsync.config.hardware import SensorSettings
+from armsync.config.link import LinkSettings
 from armsync.engines import engine_name
-from armsync.engines.link import SAMPLE, link_dtype, link_step
 from armsync.errors import InputError
-from armsync.hardware import SensorSettings
-from armsync.result import SIGNALS
-from armsync.scenario import ScenarioError, from_dict, load_scenario, resolve
+from armsync.hardware.link import SAMPLE, link_dtype, link_step
+from armsync.results.result import SIGNALS
 
 DT = 1e-3  # the paper's controller period
 

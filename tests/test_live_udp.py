@@ -305,7 +305,7 @@ def test_a_recording_streams_at_its_own_stamps_if_asked(so101: tuple) -> None:
 
 def test_a_mujoco_follower_keeps_to_the_wall_clock_over_short_and_long_periods(
         so101: tuple) -> None:
-    from armsync.plants import MujocoPlant, make_plant
+    from armsync.engines.plants import MujocoPlant, make_plant
 
     sc, _ = so101
     hw = sc.plant

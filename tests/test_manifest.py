@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-import armsync.outputs
+import armsync.outputs.run_dir
 from armsync.atomic import MANIFEST
 from armsync.cli import main
 
@@ -118,7 +118,7 @@ def test_a_run_stopped_while_writing_is_armsync_s_and_force_replaces_it(
     """Item 13: after Ctrl-C or SIGTERM (no command.json) armsync refused its own outputs."""
     out = tmp_path / "out"
     with monkeypatch.context() as m:
-        m.setattr(armsync.outputs, "save_figure", _stop_at_figure(sig))
+        m.setattr(armsync.outputs.run_dir, "save_figure", _stop_at_figure(sig))
         assert _run(out) == 130
     assert word in capsys.readouterr().err
     assert not (out / "command.json").exists() and (out / "timeseries.csv").exists()
@@ -134,7 +134,7 @@ def test_a_run_stopped_while_writing_is_armsync_s_and_force_replaces_it(
 
 KILLED_AT_FIGURE = """
 import os, signal, sys
-import armsync.atomic, armsync.outputs
+import armsync.atomic, armsync.outputs.run_dir
 
 def figure(fig, path, dpi=120):
     def half(f):
@@ -143,7 +143,7 @@ def figure(fig, path, dpi=120):
         os.kill(os.getpid(), signal.SIGKILL)
     armsync.atomic.write_atomic(path, half)
 
-armsync.outputs.save_figure = figure
+armsync.outputs.run_dir.save_figure = figure
 from armsync.cli import main
 sys.exit(main(sys.argv[1:]))
 """
@@ -212,10 +212,10 @@ def test_an_interrupted_sweep_resumes_and_its_manifest_lists_everything(
     out = tmp_path / "out"
     argv = ["sweep", str(sweep), "--out", str(out), "--quiet", "--workers", "1",
             "--keep-results"]
-    import armsync.sweep
+    import armsync.studies.sweep
 
     with monkeypatch.context() as m:
-        m.setattr(armsync.sweep, "write_table", _stop_at_figure(signal.SIGINT))
+        m.setattr(armsync.studies.sweep, "write_table", _stop_at_figure(signal.SIGINT))
         assert main(argv) == 130
     assert _manifest(out)["state"] == "interrupted"
     assert main(argv) == 0  # resumed, no --force
@@ -229,16 +229,16 @@ FULL_AT = 150_000  # bytes: metrics.json and figure2.png fit, timeseries.csv (~2
 
 FULL_DISK = f"""
 import resource, sys
-import armsync.outputs
+import armsync.outputs.run_dir
 from armsync.cli import main
 
-save_result = armsync.outputs.save_result
+save_result = armsync.outputs.run_dir.save_result
 
 def full_disk_then_save(*args, **kwargs):  # the disk fills up after the simulation
     resource.setrlimit(resource.RLIMIT_FSIZE, ({FULL_AT}, resource.RLIM_INFINITY))
     return save_result(*args, **kwargs)
 
-armsync.outputs.save_result = full_disk_then_save
+armsync.outputs.run_dir.save_result = full_disk_then_save
 sys.exit(main(sys.argv[1:]))
 """
 
@@ -274,12 +274,12 @@ def test_a_full_disk_outside_the_outputs_is_exit_3_too(
     """Item 15: a cache written during the run (numba's) meets the full disk first."""
     import errno
 
-    import armsync.simulator
+    import armsync.engines.simulator
 
     def full(*args: object, **kwargs: object) -> None:
         raise OSError(errno.ENOSPC, "No space left on device", "/cache/index.nbi")
 
-    monkeypatch.setattr(armsync.simulator, "simulate", full)
+    monkeypatch.setattr(armsync.engines.simulator, "simulate", full)
     out = tmp_path / "out"
     assert _run(out) == 3
     err = capsys.readouterr().err

@@ -20,12 +20,12 @@ import pytest
 
 from armsync.analysis.metrics import error_norm, follower_view
 from armsync.cli import main
-from armsync.plots import figure2
-from armsync.result import Result
-from armsync.result_load import load_result
-from armsync.scenario import load_scenario
-from armsync.simulator import simulate
-from armsync.view import RECORDING_FILE
+from armsync.config.files import load_scenario
+from armsync.engines.simulator import simulate
+from armsync.outputs.plots import figure2
+from armsync.outputs.view import RECORDING_FILE
+from armsync.results.load import load_result
+from armsync.results.result import Result
 from tests.test_mapping import DOUBLED
 from tests.test_report import _array, page_figures
 from tests.test_view import CSV_TOL, FLOAT32_TOL, read_rrd

@@ -12,11 +12,11 @@ import pytest
 from armsync.analysis.metrics import compute_metrics, error_norm, follower_view
 from armsync.cli import main
 from armsync.config import Scenario
-from armsync.control.mapping import map_record, map_reference
-from armsync.controller import SyncController
-from armsync.result import Result
-from armsync.scenario import ScenarioError, from_dict, load_scenario, resolve
-from armsync.simulator import simulate
+from armsync.config.files import ScenarioError, from_dict, load_scenario, resolve
+from armsync.engines.simulator import simulate
+from armsync.live.controller import SyncController
+from armsync.models.mapping import map_record, map_reference
+from armsync.results.result import Result
 
 DOUBLED = """base = "paper"
 name = "paper-doubled"

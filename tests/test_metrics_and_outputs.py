@@ -15,8 +15,8 @@ import armsync
 from armsync.analysis.metrics import compute_metrics, settling_time
 from armsync.cli import main
 from armsync.config import Scenario
-from armsync.outputs import save_result
-from armsync.result import SIGNALS, Failure, Result
+from armsync.outputs.run_dir import save_result
+from armsync.results.result import SIGNALS, Failure, Result
 from tests.conftest import with_sim
 
 
@@ -130,7 +130,7 @@ def test_scenarios_show_prints_a_complete_file_that_round_trips(
         name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     import tomllib
 
-    from armsync.scenario import load_scenario, to_toml
+    from armsync.config.files import load_scenario, to_toml
 
     assert main(["scenarios", "--show", name]) == 0
     text = capsys.readouterr().out
@@ -177,9 +177,9 @@ def test_short_sampled_run_metrics_match_saved_file(tmp_path: Path,
 
 def test_progress_bar_and_summary_and_quiet(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                             capsys: pytest.CaptureFixture[str]) -> None:
-    import armsync.progress
+    import armsync.engines.progress
 
-    monkeypatch.setattr(armsync.progress, "DELAY_S", 0.0)  # show the bar at once
+    monkeypatch.setattr(armsync.engines.progress, "DELAY_S", 0.0)  # show the bar at once
     argv = ["run", "paper", "--mode", "sampled", "--t-end", "6", "--out"]
     assert main([*argv, str(tmp_path / "a")]) == 0
     out, err = capsys.readouterr()
@@ -203,7 +203,7 @@ def test_simulate_reports_progress_up_to_the_end(paper: Scenario, mode: str, pla
                                                  steady: bool) -> None:
     import dataclasses
 
-    from armsync.hardware import PlantSettings, SensorSettings
+    from armsync.config.hardware import PlantSettings, SensorSettings
 
     sc = with_sim(paper, mode=mode, t_end=3.0)
     if plant is not None:

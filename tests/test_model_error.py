@@ -12,12 +12,12 @@ import pytest
 
 from armsync import compute_metrics, simulate
 from armsync.cli import main
-from armsync.config_control import PLANAR2_ERROR_FIELDS
-from armsync.controller import SyncController
+from armsync.config.control import PLANAR2_ERROR_FIELDS
+from armsync.config.files import ScenarioError, from_dict, resolve, to_toml
 from armsync.fast import planar2 as fast
+from armsync.live.controller import SyncController
 from armsync.models.friction import coulomb_stribeck
 from armsync.models.planar2 import Planar2
-from armsync.scenario import ScenarioError, from_dict, resolve, to_toml
 
 #: The independent implementation's case: the controller's link masses and inertias x 1.2.
 HEAVIER = {"m_l1": 60.0, "m_l2": 60.0, "I_l1": 12.0, "I_l2": 12.0}
@@ -243,7 +243,7 @@ base = "paper-torque-drive"
 @pytest.mark.parametrize("extra", [20.0, 80.0])
 def test_ode_and_mujoco_plants_agree_on_coulomb_friction_and_payload(extra: float) -> None:
     # gravity compensated, `extra` N m more: 20 stays below the Coulomb levels, 80 slides
-    from armsync.plants import MujocoPlant, OdePlant, planar2_mjcf
+    from armsync.engines.plants import MujocoPlant, OdePlant, planar2_mjcf
 
     arm = Planar2(a1=1.2, a2=1.2, drive="torque", F_c1=50.0, F_c2=30.0, v_eps=1e-3, m_p=10.0,
                   d_p=0.1, I_p=0.5)
@@ -296,7 +296,7 @@ def test_lyapunov_derivative_with_a_wrong_model_matches_the_run(law: str) -> Non
 
 
 def test_ode_and_mujoco_plants_stop_at_a_joint_limit() -> None:
-    from armsync.plants import MujocoPlant, OdePlant, planar2_mjcf
+    from armsync.engines.plants import MujocoPlant, OdePlant, planar2_mjcf
 
     arm = Planar2(a1=1.2, a2=1.2, drive="torque", q2_max=1.5, q1_min=-1.0)
     q0, push = np.array([0.3, 1.2]), np.array([0.0, 200.0])

@@ -11,13 +11,13 @@ import pytest
 
 import armsync
 from armsync.config import Scenario
+from armsync.config.files import load_scenario
+from armsync.config.hardware import ActuatorSettings, PlantSettings
+from armsync.engines.plants import MujocoPlant, OdePlant, make_plant
 from armsync.errors import InputError
-from armsync.hardware import ActuatorSettings, PlantSettings
 from armsync.models.base import Array
 from armsync.models.mujoco_urdf import urdf_mujoco_model
 from armsync.models.pinocchio_arm import PinocchioArm
-from armsync.plants import MujocoPlant, OdePlant, make_plant
-from armsync.scenario import load_scenario
 
 #: MuJoCo and Pinocchio evaluate the same rigid bodies; measured 1.8e-15 (relative to the
 #: largest entry) on M, C dq + g and g at 20 states for each arm.

@@ -1,7 +1,7 @@
 """No setting's value changes a compiled type: a new value runs the code compiled for the first.
 
 The encoders' ring buffer, whose length follows ``sensors.delay_s``, is an array beside
-the encoder record (:func:`armsync.control.sensors.sensor_buffer`), not a field of it: a
+the encoder record (:func:`armsync.hardware.sensors.sensor_buffer`), not a field of it: a
 record's field shapes are part of its numba type, so a buffer in the record compiled the
 realistic loop once per delay (55-164 s each on a busy 2-core machine).
 """
@@ -15,8 +15,8 @@ import pytest
 
 import armsync
 from armsync.config import Scenario
+from armsync.config.hardware import PlantSettings
 from armsync.fast import planar2
-from armsync.hardware import PlantSettings
 
 DELAYS_S = (0.001, 0.004, 0.009, 0.020)
 

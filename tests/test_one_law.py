@@ -26,9 +26,9 @@ import pytest
 
 import armsync
 from armsync.config import Scenario
-from armsync.engines.state import STATE_BLOCKS, write_signals
+from armsync.loop.state import STATE_BLOCKS, write_signals
 from armsync.models.planar2 import Planar2
-from armsync.result import SIGNALS, Result
+from armsync.results.result import SIGNALS, Result
 from tests.conftest import with_sim
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "armsync"
@@ -327,8 +327,8 @@ def test_the_import_graph_has_no_circle() -> None:
 
 
 def test_models_and_control_import_nothing_above_them() -> None:
-    above = ("armsync.simulator", "armsync.engines", "armsync.cli", "armsync.outputs",
-             "armsync.controller", "armsync.fast", "armsync.analysis", "armsync.report")
+    above = ("armsync.engines.simulator", "armsync.engines", "armsync.cli", "armsync.outputs",
+             "armsync.live.controller", "armsync.fast", "armsync.analysis", "armsync.report")
     for m, targets in _imports().items():
         if m.startswith(("armsync.models.", "armsync.control.")):
             assert not [t for t in targets if t.startswith(above)], (m, targets)
@@ -391,7 +391,7 @@ def assert_same(a: Result, b: Result, rtol: float) -> None:
 
 
 def _backends(sc: Scenario) -> tuple[str, str]:
-    from armsync.backend import resolve_backend
+    from armsync.fast.backend import resolve_backend
 
     return "numpy", resolve_backend(sc, "auto")
 
@@ -436,8 +436,8 @@ def test_a_stopping_run_stops_at_the_same_sample_compiled_or_not() -> None:
 def test_realistic_engine_equals_the_ideal_one_with_ideal_hardware(paper: Scenario) -> None:
     """With ODE plants and ideal sensors and drives, the realistic loop is the ideal one."""
     from armsync.engines import realistic, sampled
-    from armsync.progress import Ticker
-    from armsync.result import empty_signals
+    from armsync.engines.progress import Ticker
+    from armsync.results.result import empty_signals
 
     sc = with_sim(paper, mode="sampled", t_end=T_COMPARE)
     a, b = empty_signals(sc.simulation.n_samples, sc), empty_signals(sc.simulation.n_samples, sc)

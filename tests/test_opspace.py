@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from armsync.models import Planar2
-from armsync.opspace import joint_acceleration, joint_torque, opspace_terms
+from armsync.models.opspace import joint_acceleration, joint_torque, opspace_terms
 
 #: Relative tolerance of identities that hold exactly up to round-off in 2x2 inverses
 #: (condition numbers up to ~1e3 away from |sin q2| < 0.1).

@@ -1,5 +1,5 @@
 """Output directories (issue 17, third group): checked before the run, never merged
-silently, one writer at a time; the policy of :mod:`armsync.outdir`."""
+silently, one writer at a time; the policy of :mod:`armsync.cli.outdir`."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 
 from armsync.atomic import render_atomic
 from armsync.cli import main
-from armsync.outdir import LOCK
+from armsync.cli.outdir import LOCK
 
 SHORT = ["--t-end", "0.5", "--mode", "sampled", "--quiet"]
 

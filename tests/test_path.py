@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from armsync.path import TrapezoidalPath
+from armsync.models.path import TrapezoidalPath
 
 
 def paper_path(**kw: float) -> TrapezoidalPath:

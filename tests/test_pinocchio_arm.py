@@ -9,12 +9,12 @@ import pinocchio as pin
 import pytest
 
 from armsync.models import Planar2
+from armsync.models.opspace import joint_acceleration, opspace_terms
 from armsync.models.pinocchio_arm import (
     PinocchioArm,
     matrix_from_zyx,
     zyx_from_matrix,
 )
-from armsync.opspace import joint_acceleration, opspace_terms
 
 #: Central finite-difference step and tolerance (relative to the matrix scale).
 FD_STEP = 1e-6

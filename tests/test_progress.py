@@ -17,7 +17,7 @@ import termios
 from pathlib import Path
 
 #: Runs the CLI with the bar's delay (1 s) set to ``{}`` seconds.
-WITH_DELAY = ("import sys, armsync.progress as p; p.DELAY_S = {}; from armsync.cli import "
+WITH_DELAY = ("import sys, armsync.engines.progress as p; p.DELAY_S = {}; from armsync.cli import "
               "main; sys.exit(main(sys.argv[1:]))")
 #: No delay: a short task reports.
 NO_DELAY = WITH_DELAY.format(0.0)

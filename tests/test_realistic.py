@@ -11,11 +11,11 @@ import pytest
 import armsync
 from armsync.analysis.metrics import compute_metrics
 from armsync.config import Scenario
+from armsync.config.hardware import ActuatorSettings, PlantSettings, SensorSettings
 from armsync.engines import realistic
-from armsync.hardware import ActuatorSettings, PlantSettings, SensorSettings
 from armsync.models import Planar2
-from armsync.opspace import opspace_terms
-from armsync.result import Result, empty_signals
+from armsync.models.opspace import opspace_terms
+from armsync.results.result import Result, empty_signals
 from tests.conftest import with_sim
 
 #: ODE and MuJoCo both take RK4 steps of 0.5 ms on the same rigid bodies once the rotor

@@ -10,11 +10,11 @@ import pytest
 
 from armsync.analysis.metrics import compute_metrics
 from armsync.cli import main
+from armsync.config.files import ScenarioError, from_dict, load_scenario, resolve, to_toml
 from armsync.engines import engine_name
+from armsync.engines.simulator import simulate
 from armsync.errors import InputError
 from armsync.recording.hold import hold_on_grid, leader_arrays
-from armsync.scenario import ScenarioError, from_dict, load_scenario, resolve, to_toml
-from armsync.simulator import simulate
 
 DATA = Path(__file__).resolve().parents[1] / "src" / "armsync" / "scenarios" / "data"
 #: Metrics of paper-recorded against paper --mode sampled (the issue's bar).

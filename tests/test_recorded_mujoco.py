@@ -1,7 +1,7 @@
 """A recorded leader with the MuJoCo follower plant: only the follower is simulated.
 
 The oracle is the ODE plant on the same recording. For the two-link arm the MuJoCo model
-lacks only the rotor coupling ``k_r2 I_m2`` of ``M12`` (:mod:`armsync.plants`); with
+lacks only the rotor coupling ``k_r2 I_m2`` of ``M12`` (:mod:`armsync.engines.plants`); with
 ``I_m2 = 0`` there is nothing to lose and both plants take the same RK4 steps, so they
 must agree to round-off. A URDF follower is MuJoCo's import of the URDF Pinocchio loads:
 the same rigid bodies, round-off again. The ``[link]`` runs check that the link acts the
@@ -19,12 +19,12 @@ import pytest
 
 import armsync
 from armsync.analysis.metrics import compute_metrics
-from armsync.backend import Backend
 from armsync.config import Scenario
-from armsync.config_link import LinkSettings
+from armsync.config.files import load_scenario
+from armsync.config.hardware import PlantBackend, PlantSettings
+from armsync.config.link import LinkSettings
 from armsync.engines import engine_name
-from armsync.hardware import PlantBackend, PlantSettings
-from armsync.scenario import load_scenario
+from armsync.fast.backend import Backend
 
 #: paper-recorded over [5, 25] s: sync rms 0.0831167 m on MuJoCo against 0.0831117 m on
 #: the ODE plant, a difference of 5.0e-6 m (the lost coupling k_r2 I_m2); 4x margin.

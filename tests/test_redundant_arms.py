@@ -9,9 +9,14 @@ import pytest
 
 import armsync
 from armsync.control.virtual import virtual_law, virtual_posture
-from armsync.controller import SyncController
+from armsync.live.controller import SyncController
+from armsync.models.opspace import (
+    joint_acceleration,
+    nullspace_torque,
+    opspace_from_joint,
+    task_inverse,
+)
 from armsync.models.pinocchio_arm import PinocchioArm
-from armsync.opspace import joint_acceleration, nullspace_torque, opspace_from_joint, task_inverse
 from tests.conftest import with_sim
 
 RNG = np.random.default_rng(7)

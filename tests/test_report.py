@@ -21,11 +21,11 @@ import pyarrow.parquet as pq
 import pytest
 from matplotlib.colors import to_hex, to_rgb
 
-import armsync.animate_scene as anim
-from armsync import palette
+import armsync.outputs.animate_scene as anim
 from armsync.cli import main
-from armsync.outputs import read_timeseries
+from armsync.outputs import palette
 from armsync.report.figures import MAX_POINTS
+from armsync.results.timeseries import read_timeseries
 
 CHROMIUM = os.environ.get("ARMSYNC_CHROMIUM") or shutil.which("chromium")
 TINY_SWEEP = """name = "tiny"
@@ -280,8 +280,8 @@ def test_report_colours_are_the_animation_s(outputs: dict[str, Path]) -> None:
     import matplotlib.pyplot as plt
 
     import armsync
-    from armsync.plots import figure2
-    from armsync.scenario import load_scenario
+    from armsync.config.files import load_scenario
+    from armsync.outputs.plots import figure2
 
     fig = figure2(armsync.simulate(load_scenario(outputs["run"] / "scenario.toml")))
     png = [to_hex(line.get_color()) for line in fig.axes[0].get_lines()[:2]]

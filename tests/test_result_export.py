@@ -12,14 +12,15 @@ import pyarrow.parquet as pq
 import pytest
 
 import armsync
-from armsync.animate import frame_count
 from armsync.cli import main
 from armsync.config import Scenario
 from armsync.errors import InputError
 from armsync.models.pinocchio_arm import PinocchioArm
-from armsync.outputs import read_timeseries, save_result, timeseries_columns
-from armsync.result import SIGNALS, Failure, Result
-from armsync.units import signal_unit, split_label
+from armsync.outputs.animate import frame_count
+from armsync.outputs.run_dir import save_result
+from armsync.results.result import SIGNALS, Failure, Result
+from armsync.results.timeseries import read_timeseries, timeseries_columns
+from armsync.results.units import signal_unit, split_label
 from tests.conftest import with_sim
 from tests.test_pinocchio_arm import planar2_urdf
 

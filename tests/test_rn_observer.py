@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 import armsync
-from armsync.analysis.comparison import compare, jobs_of
 from armsync.config import SOURCES
+from armsync.config.files import load_scenario
 from armsync.control.estimators import bandwidth_of, new_estimator
 from armsync.control.rn_observer import (
     DEFAULT_LEADER_TORQUE,
@@ -27,7 +27,7 @@ from armsync.control.rn_observer import (
 )
 from armsync.errors import InputError
 from armsync.models.base import arm_dynamics
-from armsync.scenario import load_scenario
+from armsync.studies.comparison import compare, jobs_of
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 H = 1e-3  # the paper's controller period [s]

@@ -12,9 +12,9 @@ import pytest
 
 import armsync.config
 from armsync.cli import main
-from armsync.outputs import read_timeseries
+from armsync.config.files import ScenarioError, from_dict, resolve
 from armsync.recording.lerobot import write_synthetic
-from armsync.scenario import ScenarioError, from_dict, resolve
+from armsync.results.timeseries import read_timeseries
 
 #: The paper's leader recording: the first 2 s, at 100 Hz (docs/teleoperation.md).
 STRIDE = 10

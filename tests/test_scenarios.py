@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import armsync
-from armsync.config_redundancy import square
-from armsync.scenario import ScenarioError, from_dict, load_scenario, resolve, to_toml
+from armsync.config.files import ScenarioError, from_dict, load_scenario, resolve, to_toml
+from armsync.config.redundancy import square
 from tests.conftest import with_sim
 
 #: Short horizon for invariants over all scenarios (covers the fast leader transient).
@@ -140,8 +140,8 @@ def test_the_schema_page_documents_every_field_of_every_table() -> None:
     import dataclasses
     import re
 
+    from armsync.config.files import _HIDDEN, _TOP_KEYS, TABLES
     from armsync.models.pinocchio_arm import PinocchioArm
-    from armsync.scenario import _HIDDEN, _TABLES, _TOP_KEYS
 
     page = (Path(__file__).resolve().parents[1] / "docs" / "scenarios.md").read_text()
     sections = re.split(r"^## ", page, flags=re.M)
@@ -152,7 +152,7 @@ def test_the_schema_page_documents_every_field_of_every_table() -> None:
         return found[0]
 
     missing = [key for key in _TOP_KEYS if f"`{key}`" not in section_top(sections)]
-    tables = {**_TABLES, "urdf arm": PinocchioArm}
+    tables = {**TABLES, "urdf arm": PinocchioArm}
     for table, cls in tables.items():
         text = section("leader" if table in ("leader", "follower", "urdf arm") else table)
         for f in dataclasses.fields(cls):

@@ -13,7 +13,13 @@ import pyarrow.parquet as pq
 import pytest
 
 from armsync.cli import main
-from armsync.sweep import SweepError, builtin_sweep_path, builtin_sweeps, load_sweep, run_sweep
+from armsync.studies.sweep import (
+    SweepError,
+    builtin_sweep_path,
+    builtin_sweeps,
+    load_sweep,
+    run_sweep,
+)
 from tests.waiting import wait_until
 
 FAST = '''name = "fast"

@@ -13,11 +13,11 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from armsync import sweep_pool
 from armsync.errors import Stopped
-from armsync.sweep import SweepError, load_sweep, point_seed
-from armsync.sweep_pool import pool_results
-from armsync.sweep_table import write_table
+from armsync.studies import sweep_pool
+from armsync.studies.sweep import SweepError, load_sweep, point_seed
+from armsync.studies.sweep_pool import pool_results
+from armsync.studies.sweep_table import write_table
 
 HEAD = 'name = "big"\nbase = "paper"\nseed = 5\n'
 
@@ -114,7 +114,7 @@ def test_a_point_that_always_kills_its_worker_stops_the_sweep(tmp_path: Path) ->
 
 def test_the_table_is_written_in_batches_with_one_type_a_column(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from armsync import sweep_table
+    from armsync.studies import sweep_table
 
     monkeypatch.setattr(sweep_table, "BATCH", 7)
     rows = [{"point": k, "x": (k if k % 2 else float(k)), "tag": None if k < 20 else "a",

@@ -68,9 +68,9 @@ def test_a_wrong_scheduler_is_exit_2_within_seconds(
     import socket
     import threading
 
-    import armsync.sweep_dask
+    import armsync.studies.sweep_dask
 
-    monkeypatch.setattr(armsync.sweep_dask, "CONNECT_TIMEOUT_S", 1)
+    monkeypatch.setattr(armsync.studies.sweep_dask, "CONNECT_TIMEOUT_S", 1)
     server = socket.socket()
     server.bind(("127.0.0.1", 0))
     port = server.getsockname()[1]

@@ -14,16 +14,16 @@ import numpy as np
 import pytest
 from PIL import Image
 
-import armsync.animate_scene as anim
-from armsync.animate import animate, frame_times
-from armsync.animate_sides import SideScene, scene_for, side_by_side
+import armsync.outputs.animate_scene as anim
 from armsync.cli import main
-from armsync.config_mapping import reach
-from armsync.outputs import read_timeseries
+from armsync.config.files import from_dict, load_scenario, resolve
+from armsync.config.mapping import reach
+from armsync.config.teleop import ARM_PRESETS, PAIRS, ROLES, arm_source, sources
+from armsync.engines.simulator import simulate
+from armsync.outputs.animate import animate, frame_times
+from armsync.outputs.animate_sides import SideScene, scene_for, side_by_side
 from armsync.recording.lerobot import synthetic_motion, write_synthetic
-from armsync.scenario import from_dict, load_scenario, resolve
-from armsync.simulator import simulate
-from armsync.teleop import ARM_PRESETS, PAIRS, ROLES, arm_source, sources
+from armsync.results.timeseries import read_timeseries
 
 #: The recording: a sampled run of ur5-to-ur10, its q_m at 1 kHz over this long [s].
 REC_T_END = 0.4
@@ -133,7 +133,7 @@ def test_report_and_side_by_side_animation_work_on_the_teleop_directory(
 def test_side_by_side_frames_draw_the_logged_tips_in_two_3d_axes(
         ur_teleop: tuple[Path, np.ndarray, str]) -> None:
     out, _, _ = ur_teleop
-    tracks = anim._load_tracks(out, lambda t0, t1: frame_times(t0, t1, fps=FPS, speed=1.0))
+    tracks = anim.load_tracks(out, lambda t0, t1: frame_times(t0, t1, fps=FPS, speed=1.0))
     scene = scene_for(tracks, 1.0)
     assert isinstance(scene, SideScene)
     scene.freeze()

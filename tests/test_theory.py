@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 import armsync
-from armsync.analysis.gain_sweep import fitted_slopes, gain_sweep, scaled_scenario
 from armsync.analysis.lyapunov import lyapunov_along
 from armsync.analysis.theory import (
     GainDesignError,
@@ -21,7 +20,8 @@ from armsync.analysis.theory import (
 )
 from armsync.config import Scenario
 from armsync.models import Planar2
-from armsync.result import Result
+from armsync.results.result import Result
+from armsync.studies.gain_sweep import fitted_slopes, gain_sweep, scaled_scenario
 from tests.conftest import with_sim
 from tests.oracle import joint_space_reference as oracle
 

@@ -11,7 +11,7 @@ import armsync
 from armsync.analysis.bounds import predict_virtual_error
 from armsync.analysis.metrics import compute_metrics
 from armsync.cli import main
-from armsync.result import Result
+from armsync.results.result import Result
 from tests.conftest import with_sim
 
 #: LSODA at rtol 1e-10: the virtual error follows its linear prediction (the leader's

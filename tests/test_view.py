@@ -1,4 +1,4 @@
-"""armsync.view: the rerun recording of a run, read back with rerun's own reader."""
+"""armsync.outputs.view: the rerun recording of a run, read back with rerun's own reader."""
 
 from __future__ import annotations
 
@@ -14,15 +14,16 @@ import pytest
 from matplotlib.colors import to_rgba
 from rerun.chunk import RrdReader
 
-import armsync.animate_scene as anim
-from armsync.animate import frame_times
+import armsync.outputs.animate_scene as anim
 from armsync.cli import main
 from armsync.models import Planar2
 from armsync.models.pinocchio_arm import PinocchioArm, robots_dir
-from armsync.outputs import read_timeseries, save_result
-from armsync.result import Result
-from armsync.view import RECORDING_FILE, TIMELINE, write_recording
-from armsync.view_meshes import arm_meshes, mesh_archetype
+from armsync.outputs.animate import frame_times
+from armsync.outputs.run_dir import save_result
+from armsync.outputs.view import RECORDING_FILE, TIMELINE, write_recording
+from armsync.outputs.view_meshes import arm_meshes, mesh_archetype
+from armsync.results.result import Result
+from armsync.results.timeseries import read_timeseries
 from tests.test_animate import shortened
 from tests.test_pinocchio_arm import planar2_urdf
 
@@ -298,7 +299,7 @@ def test_cli_view_rejects_a_bad_rate(paper_view: tuple[Path, Result, Entities]) 
 def test_poses_are_capped(paper_view: tuple[Path, Result, Entities],
                           monkeypatch: pytest.MonkeyPatch) -> None:
     """A rate that would give more than MAX_POSES poses spreads that many over the run."""
-    import armsync.view as view
+    import armsync.outputs.view as view
 
     directory, _, _ = paper_view
     monkeypatch.setattr(view, "MAX_POSES", 5)

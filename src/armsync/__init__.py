@@ -13,23 +13,26 @@ References
 from typing import TYPE_CHECKING, Any
 
 from armsync._version import __version__
+from armsync.moved import install
+
+install()  # the module paths before the layout of folders, for one release
 
 if TYPE_CHECKING:
     from armsync.analysis.metrics import compute_metrics
-    from armsync.config import Scenario
+    from armsync.config.files import load_scenario, scenario_names
+    from armsync.config.scenario import Scenario
+    from armsync.engines.simulator import simulate
     from armsync.models import ArmModel, Planar2
-    from armsync.outputs import save_result
-    from armsync.result import Result
-    from armsync.result_load import load_result
-    from armsync.scenario import load_scenario, scenario_names
-    from armsync.simulator import simulate
+    from armsync.outputs.run_dir import save_result
+    from armsync.results.load import load_result
+    from armsync.results.result import Result
 
 #: Where each public name lives.
-_HOMES = {"compute_metrics": "armsync.analysis.metrics", "Scenario": "armsync.config",
+_HOMES = {"compute_metrics": "armsync.analysis.metrics", "Scenario": "armsync.config.scenario",
           "ArmModel": "armsync.models", "Planar2": "armsync.models",
-          "save_result": "armsync.outputs", "Result": "armsync.result",
-          "load_result": "armsync.result_load", "load_scenario": "armsync.scenario",
-          "scenario_names": "armsync.scenario", "simulate": "armsync.simulator"}
+          "save_result": "armsync.outputs.run_dir", "Result": "armsync.results.result",
+          "load_result": "armsync.results.load", "load_scenario": "armsync.config.files",
+          "scenario_names": "armsync.config.files", "simulate": "armsync.engines.simulator"}
 
 __all__ = ["ArmModel", "Planar2", "Result", "Scenario", "__version__", "compute_metrics",
            "load_result", "load_scenario", "save_result", "scenario_names", "simulate"]

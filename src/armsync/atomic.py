@@ -4,7 +4,7 @@ Every file goes to a temporary name in its directory, then is renamed: readers s
 it or nothing. Before that, :func:`register` lists it in the manifest of the output
 directory it lies in, ``OUT/.armsync-manifest.json`` (:data:`MANIFEST`): the one record of
 what armsync wrote there, which alone marks a directory as armsync's and is all that
-``--force`` removes (:mod:`armsync.outdir`). A name is listed before its file exists, so
+``--force`` removes (:mod:`armsync.cli.outdir`). A name is listed before its file exists, so
 a kill between the two leaves a listed name without its file, never a file of armsync's
 unlisted. A write that finds no room (a full disk) raises
 :class:`~armsync.errors.NoSpace`, naming the file.

@@ -44,7 +44,7 @@ class Interrupted(KeyboardInterrupt):
 
     ``cause`` is the interrupt itself (``KeyboardInterrupt``, or the command line's SIGTERM
     exception); an engine sets ``filled``, the samples it recorded, and
-    :func:`armsync.simulator.simulate` sets ``result``, the run up to there (status
+    :func:`armsync.engines.simulator.simulate` sets ``result``, the run up to there (status
     ``"interrupted"``).
     """
 

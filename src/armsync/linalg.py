@@ -19,8 +19,10 @@ from typing import Any
 import numpy as np
 from numba import types
 from numba.extending import overload
+from numpy.typing import NDArray
 
-from armsync.models.base import Array
+#: A float array: every law's operands (re-exported by :mod:`armsync.models.base`).
+Array = NDArray[np.floating[Any]]
 
 
 # -- the Python meaning of each helper ------------------------------------------------
@@ -110,7 +112,7 @@ def mat22(a: float, b: float, c: float, d: float) -> Array:
 
 
 # -- numba: static shapes become unrolled tuple code ------------------------------------
-def _shape(t: Any) -> tuple[int, ...] | None:
+def static_shape(t: Any) -> tuple[int, ...] | None:
     """Static shape of a numba type (tuple or record field), or ``None``."""
     if isinstance(t, types.NestedArray):
         return tuple(t.shape)
@@ -140,7 +142,7 @@ def _compile(src: str, name: str = "impl", **env: Any) -> Any:
 
 
 def _elementwise(op: str, a: Any, b: Any) -> Any:
-    sa, sb = _shape(a), _shape(b)
+    sa, sb = static_shape(a), static_shape(b)
     shape = sa or sb
     if shape is None:
         return None
@@ -169,7 +171,7 @@ def _neg(a):  # noqa: ANN001, ANN202
 
 @overload(scale)
 def _scale(k, a):  # noqa: ANN001, ANN202
-    s = _shape(a)
+    s = static_shape(a)
     if s is None:
         return lambda k, a: k * a
     if len(s) == 1:
@@ -192,7 +194,7 @@ def _loop_mv(A, v):  # noqa: ANN001, ANN202
 
 @overload(mv)
 def _mv(A, v):  # noqa: ANN001, ANN202
-    s = _shape(A)
+    s = static_shape(A)
     if s is None:
         return _loop_mv
     items = [" + ".join(f"{_at('A', A, i, p)} * v[{p}]" for p in range(s[1]))
@@ -202,7 +204,7 @@ def _mv(A, v):  # noqa: ANN001, ANN202
 
 @overload(mtv)
 def _mtv(A, v):  # noqa: ANN001, ANN202
-    s = _shape(A)
+    s = static_shape(A)
     if s is None:
         def impl(A, v):  # noqa: ANN001, ANN202
             k, n = A.shape
@@ -219,7 +221,7 @@ def _mtv(A, v):  # noqa: ANN001, ANN202
 
 @overload(mm)
 def _mm(A, B):  # noqa: ANN001, ANN202
-    sa, sb = _shape(A), _shape(B)
+    sa, sb = static_shape(A), static_shape(B)
     if sa is None or sb is None:
         def impl(A, B):  # noqa: ANN001, ANN202
             n, k = A.shape[0], A.shape[1]
@@ -239,7 +241,7 @@ def _mm(A, B):  # noqa: ANN001, ANN202
 
 @overload(tr)
 def _tr(A):  # noqa: ANN001, ANN202
-    s = _shape(A)
+    s = static_shape(A)
     if s is None:
         return lambda A: A.T
     rows = [_vec_src([_at("A", A, i, j) for i in range(s[0])]) for j in range(s[1])]
@@ -248,7 +250,7 @@ def _tr(A):  # noqa: ANN001, ANN202
 
 @overload(add_diag)
 def _add_diag(A, d):  # noqa: ANN001, ANN202
-    s = _shape(A)
+    s = static_shape(A)
     if s is None:
         return lambda A, d: A + d * np.eye(A.shape[0])
     rows = [_vec_src([_at("A", A, i, j) + (" + d" if i == j else "") for j in range(s[1])])
@@ -305,7 +307,7 @@ def _from_array_src(name: str, s: tuple[int, ...]) -> str:
 def _inv(A):  # noqa: ANN001, ANN202
     from numba import njit
 
-    s = _shape(A)
+    s = static_shape(A)
     lu = njit(_lu_solve_into)
     if s is None:
         return lambda A: lu(A.copy(), np.eye(A.shape[0]))
@@ -322,7 +324,7 @@ def _inv(A):  # noqa: ANN001, ANN202
 def _solve(A, b):  # noqa: ANN001, ANN202
     from numba import njit
 
-    s = _shape(A)
+    s = static_shape(A)
     lu = njit(_lu_solve_into)
     if s is None:
         def impl(A, b):  # noqa: ANN001, ANN202
@@ -352,7 +354,7 @@ def _sigma_min(A):  # noqa: ANN001, ANN202
 
 @overload(fresh)
 def _fresh(a):  # noqa: ANN001, ANN202
-    s = _shape(a)
+    s = static_shape(a)
     if isinstance(a, types.UniTuple):
         return lambda a: a
     if s is not None and len(s) == 1:
@@ -410,7 +412,7 @@ def singular_values(A: Array) -> Array:
 
 @overload(singular_values)
 def _singular_values(A):  # noqa: ANN001, ANN202
-    s = _shape(A)
+    s = static_shape(A)
     if s is None:
         return lambda A: np.linalg.svd(np.ascontiguousarray(A))[1]
     if s == (2, 2):  # closed form; sigma_min = |det| / sigma_max keeps its precision

@@ -35,7 +35,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from armsync.config import Scenario
+from armsync.config.scenario import Scenario
 from armsync.models.base import Array
 
 #: Horizon over which ``||h||_1`` is integrated, in units of the slowest time constant.

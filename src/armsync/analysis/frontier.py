@@ -1,7 +1,7 @@
 """Each velocity source at its best: bandwidth frontiers (``armsync compare --bandwidths``).
 
 Pure functions on the rows of ``frontier.csv`` (those of
-:func:`armsync.analysis.comparison.run_frontier`): medians over seeds per source x
+:func:`armsync.studies.comparison.run_frontier`): medians over seeds per source x
 bandwidth x condition (:func:`groups`), the Pareto front of RMS sync error against torque
 total variation per condition (:func:`pareto`, :func:`mark_fronts`), and each source's best
 bandwidth under the stated rule of :func:`best_bandwidths`.

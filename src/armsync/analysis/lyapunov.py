@@ -40,14 +40,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from armsync.config_control import FEEDFORWARD
+from armsync.config.control import FEEDFORWARD
 from armsync.control.adaptive import adaptation_rate, adaptive_torque, joint_reference
 from armsync.control.follower import reference_acceleration
 from armsync.control.params import dynamic_parameters, follower_params
 from armsync.control.sync import reference_law
 from armsync.models.base import Array, arm_regressor
-from armsync.opspace import opspace_terms
-from armsync.result import Result
+from armsync.models.opspace import opspace_terms
+from armsync.results.result import Result
 
 
 class LyapunovSeries(NamedTuple):

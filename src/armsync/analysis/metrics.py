@@ -1,4 +1,4 @@
-"""The metrics of ``metrics.json``, computed from a :class:`~armsync.result.Result`.
+"""The metrics of ``metrics.json``, computed from a :class:`~armsync.results.result.Result`.
 
 Definitions (all norms Euclidean over the error vector at one sample):
 
@@ -34,9 +34,9 @@ from typing import Any
 import numpy as np
 
 from armsync.analysis.redundancy import nullspace_metrics
-from armsync.control.mapping import map_record, map_series
 from armsync.models.base import Array, coordinate_groups, torque_rating
-from armsync.result import Result
+from armsync.models.mapping import map_record, map_series
+from armsync.results.result import Result
 
 #: The window of the error statistics [s].
 WINDOW_S = (5.0, 25.0)
@@ -62,7 +62,8 @@ def error_norm(result: Result | Mapping[str, Array], a: str, b: str,
                part: slice = slice(None)) -> Array:
     """Per-sample Euclidean norm of ``result[a] - result[b]`` over the coordinates ``part``.
 
-    ``result`` is a run or its signals by name (as :func:`armsync.outputs.read_timeseries`
+    ``result`` is a run or its signals by name (as
+    :func:`armsync.results.timeseries.read_timeseries`
     gives them).
     """
     return np.linalg.norm((result[a] - result[b])[:, part], axis=1)
@@ -72,7 +73,7 @@ def follower_view(result: Result) -> dict[str, Array]:
     """``x``, ``dx``, and ``x_m``, ``dx_m``, ``x_v``, ``dx_v`` in the follower's space.
 
     Mapped by the scenario's ``[mapping]`` with the same
-    :func:`~armsync.control.mapping.map_reference` as the follower's reference.
+    :func:`~armsync.models.mapping.map_reference` as the follower's reference.
     """
     wm = result.scenario.workspace_map
     P = map_record(wm.A, wm.o, not wm.identity)[0]

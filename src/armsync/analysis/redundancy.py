@@ -2,7 +2,7 @@ r"""How far a redundant follower's self-motion goes: its null-space metrics (iss
 
 A follower with more joints than coordinates (``n > m``) can move without moving its
 tool: the joint velocity's null-space part ``v_N = (I - Jbar J) dq``, with the
-dynamically consistent inverse ``Jbar`` of :func:`armsync.opspace.task_inverse`. The
+dynamically consistent inverse ``Jbar`` of :func:`armsync.models.opspace.task_inverse`. The
 posture law of :func:`armsync.control.follower.posture_torque` is what keeps it bounded;
 these metrics show that it does:
 
@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from armsync.models.base import coordinate_count
-from armsync.opspace import task_inverse
-from armsync.result import Result
+from armsync.models.opspace import task_inverse
+from armsync.results.result import Result
 
 #: Spacing of the evaluated samples [s].
 STRIDE_S = 0.01

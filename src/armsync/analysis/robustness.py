@@ -13,7 +13,6 @@ import json
 import math
 from collections import defaultdict
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -112,18 +111,3 @@ def markdown(table: Sequence[dict[str, Any]]) -> str:
         lines.append(f"| {drive} | {lam:g} | {payload:g} | {law} | "
                      f"{'none up to the largest' if p is None else format(p, '.0%')} |")
     return "\n".join(lines) + "\n"
-
-
-def write_study(name: str, base_raw: dict[str, Any], rows: Sequence[dict[str, Any]],
-                out: Path) -> None:
-    """``out/robustness.md`` and ``out/robustness.png`` of a sweep over the model error."""
-    from armsync.atomic import write_text_atomic
-    from armsync.plots import robustness_figure, save_figure
-
-    if not is_model_error_sweep(rows):
-        return
-    table = robustness_table(rows, base_raw)
-    write_text_atomic(out / "robustness.md", f"# {name}: sync error against the controller's "
-                      f"model error\n\n{markdown(table)}")
-    save_figure(robustness_figure(table, f"{name}: sync error vs model error"),
-                out / "robustness.png")

@@ -40,8 +40,8 @@ from typing import Literal
 import numpy as np
 
 from armsync.models.base import ArmModel, Array
-from armsync.opspace import opspace_terms
-from armsync.path import TrapezoidalPath
+from armsync.models.opspace import opspace_terms
+from armsync.models.path import TrapezoidalPath
 
 Variant = Literal["paper", "corrected"]
 VARIANTS: tuple[Variant, ...] = ("paper", "corrected")

@@ -42,7 +42,7 @@ from numba.extending import register_jitable
 
 from armsync.linalg import add, mtv, mv, scale, sub
 from armsync.models.base import Array
-from armsync.opspace import joint_torque
+from armsync.models.opspace import joint_torque
 
 
 @register_jitable

@@ -35,7 +35,7 @@ from typing import Any, Literal
 import numpy as np
 from numba.extending import register_jitable
 
-from armsync.config import SOURCES
+from armsync.config.scenario import SOURCES
 from armsync.errors import InputError
 from armsync.models.base import Array
 

@@ -41,7 +41,7 @@ from numba.extending import register_jitable
 
 from armsync.linalg import add, mm, mtv, mv, scale, sub
 from armsync.models.base import Array
-from armsync.opspace import nullspace_torque
+from armsync.models.opspace import nullspace_torque
 
 #: Codes of the follower laws inside compiled code (``FollowerControl.law`` names them).
 PAPER, VIRTUAL_FF, ORACLE_FF, ADAPTIVE = 0, 1, 2, 3
@@ -95,7 +95,7 @@ def posture_torque(q: Array, dq: Array, g: Array, posture: Array, K: float, D: f
                    ) -> Array:
     """``tau_0 = g(q) - K (q - posture) - D dq``: a redundant follower's posture law.
 
-    Pure, compiled; applied through :func:`armsync.opspace.nullspace_torque` (issue 15).
+    Pure, compiled; applied through :func:`armsync.models.opspace.nullspace_torque` (issue 15).
 
     ``g`` completes the gravity compensation: (28) holds ``J^T Jbar^T g`` of it.
     """

@@ -20,10 +20,10 @@ from __future__ import annotations
 
 from numba.extending import register_jitable
 
-from armsync.config import LeaderGains
+from armsync.config.scenario import LeaderGains
 from armsync.linalg import add, mv, sub
 from armsync.models.base import ArmModel, Array
-from armsync.opspace import joint_torque, opspace_terms
+from armsync.models.opspace import joint_torque, opspace_terms
 
 
 @register_jitable

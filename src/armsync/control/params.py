@@ -12,11 +12,11 @@ import math
 
 import numpy as np
 
-from armsync.config import Scenario
-from armsync.config_control import FEEDFORWARD
+from armsync.config.control import FEEDFORWARD
+from armsync.config.scenario import Scenario
 from armsync.control.follower import LAW_CODES, reach_annulus
-from armsync.control.mapping import map_fields
 from armsync.models.base import coordinate_count
+from armsync.models.mapping import map_fields
 
 
 def follower_dtype(n: int, p: int, n_f: int | None = None) -> np.dtype:

@@ -10,7 +10,7 @@ stop against gravity, at the last finite follower state if the current one is no
 finite. A singular follower or virtual-manipulator configuration enters the same safe
 mode (:func:`singular_reason`, before any law divides). The state is a record
 (:func:`watchdog_dtype`);
-:class:`armsync.controller.SyncController` and the compiled realistic loop call the
+:class:`armsync.live.controller.SyncController` and the compiled realistic loop call the
 same functions.
 """
 

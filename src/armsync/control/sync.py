@@ -33,7 +33,6 @@ from armsync.control.follower import (
     nullspace_completion,
     reference_acceleration,
 )
-from armsync.control.mapping import map_reference
 from armsync.control.safety import (
     all_finite,
     enter_safe_mode,
@@ -45,7 +44,8 @@ from armsync.control.safety import (
 from armsync.control.virtual import virtual_euler, virtual_law, virtual_posture
 from armsync.linalg import add, as_array, fresh, mv, put, same, scale, sub
 from armsync.models.base import Array, arm_regressor
-from armsync.opspace import is_square, joint_torque, opspace_from_joint
+from armsync.models.mapping import map_reference
+from armsync.models.opspace import is_square, joint_torque, opspace_from_joint
 
 #: Codes of ``command``: the laws ran, the safe stop ran, the laws' torque is not finite.
 LAW_RAN, SAFE_STOP, NON_FINITE = 0, 1, 2
@@ -63,7 +63,7 @@ def sync_law(P: Any, q_v: Array, z: Array, x_m: Array, x_v: Array, J_v: Array, x
     ``P`` is the follower record (:func:`armsync.control.params.follower_params`);
     ``dx_m`` (the true leader velocity) is read only by the ``oracle-ff`` law. The
     reference is mapped into the follower's space by
-    :func:`~armsync.control.mapping.map_reference` (identity without ``[mapping]``).
+    :func:`~armsync.models.mapping.map_reference` (identity without ``[mapping]``).
     Returns ``(tau, dq_v, dz, dx_v, e_v, e, s, dy_v, ddy_v)``: the torque of (28) and
     the reference of (22)-(24) that the adaptive law maps to joint space.
     """

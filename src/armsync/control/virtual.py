@@ -32,10 +32,10 @@ from typing import NamedTuple
 
 from numba.extending import register_jitable
 
-from armsync.config import VirtualGains
+from armsync.config.scenario import VirtualGains
 from armsync.linalg import add, fresh, mv, neg, scale, solve, sub
 from armsync.models.base import ArmModel, Array
-from armsync.opspace import damped_pinv, dls_inverse, is_square
+from armsync.models.opspace import damped_pinv, dls_inverse, is_square
 
 
 class VirtualOutput(NamedTuple):

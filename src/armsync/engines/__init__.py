@@ -19,8 +19,8 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from armsync.config import Scenario
-from armsync.engines.state import needs_watchdog
+from armsync.config.scenario import Scenario
+from armsync.loop.state import needs_watchdog
 
 
 def engine_name(sc: Scenario) -> str:

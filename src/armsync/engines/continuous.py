@@ -3,7 +3,7 @@
 ``y = (q_m, dq_m, q_v, z, q, dq)`` is integrated by an adaptive method at tight
 tolerance and restarted at every time the desired acceleration jumps. Outputs are
 sampled at ``sample_rate_hz``. The right-hand side is the composed loop of
-:mod:`armsync.engines.loop`, compiled for two-link arms.
+:mod:`armsync.loop.compose`, compiled for two-link arms.
 """
 
 from __future__ import annotations
@@ -15,15 +15,15 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from armsync.config import Scenario
-from armsync.engines.loop import python_loop
+from armsync.config.scenario import Scenario
 from armsync.engines.params import LoopArgs, loop_args
-from armsync.engines.state import arms, initial_state, rows_to_signals, sample_times, worst_arm
+from armsync.engines.progress import Ticker
 from armsync.errors import Interrupted
 from armsync.fast.bound import bound_entry
+from armsync.fast.family import python_loop
+from armsync.loop.state import arms, initial_state, rows_to_signals, sample_times, worst_arm
 from armsync.models.base import ArmModel, Array
-from armsync.progress import Ticker
-from armsync.result import SIGNALS, Failure, row_width
+from armsync.results.result import SIGNALS, Failure, row_width
 
 Event = Callable[[float, Array], float]
 

@@ -6,16 +6,16 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from armsync.config import Scenario
+from armsync.config.scenario import Scenario
 from armsync.control.params import follower_params, leader_params
 
 
 class LoopArgs(NamedTuple):
     """Records ``PL``, ``PF`` and the arms as the laws know them and as the plants have them.
 
-    ``backend`` (from :func:`~armsync.controller.resolve_backend`): ``"numba"`` runs the
+    ``backend`` (from :func:`~armsync.live.controller.resolve_backend`): ``"numba"`` runs the
     compiled loop of the arms' family (:func:`armsync.fast.family.compiled_module`; the
-    arms are its arrays), the others :func:`armsync.engines.loop.python_loop` (model
+    arms are its arrays), the others :func:`armsync.fast.family.python_loop` (model
     objects).
     """
 
@@ -43,7 +43,7 @@ class LoopArgs(NamedTuple):
 
 def loop_args(sc: Scenario) -> LoopArgs:
     """The loop arguments of ``sc`` for the backend :func:`resolve_backend` chooses."""
-    from armsync.backend import resolve_backend
+    from armsync.fast.backend import resolve_backend
 
     backend = resolve_backend(sc, sc.simulation.backend)
     models = (sc.leader, sc.controller_follower, sc.leader, sc.follower)

@@ -6,7 +6,7 @@ manipulator behind the safety layer, or another leader-velocity source) are comp
 the (jittered) update time; the drives saturate and rate-limit them; the plants (the
 model's ODE or MuJoCo) are advanced to ``t_{k+1}`` in sensor periods, the sensors
 sampling the true state at the end of each. The period is
-:func:`armsync.engines.realistic_loop.make_realistic`'s ``tick``. With ODE plants and
+:func:`armsync.loop.realistic.make_realistic`'s ``tick``. With ODE plants and
 two-link arms the whole run is one compiled call; with MuJoCo, Python steps the engine
 between a compiled ``tick`` and a compiled ``sample_both``. With ideal sensors and
 actuators this is the ideal sampled loop exactly.
@@ -19,14 +19,19 @@ from typing import Any
 
 import numpy as np
 
-from armsync.backend import resolve_backend
-from armsync.config import Scenario
-from armsync.control.actuators import actuator_dtype
+from armsync.config.scenario import Scenario
 from armsync.control.estimators import SOURCE_CODES, bandwidth_of, estimator_dtype, new_estimator
 from armsync.control.params import follower_params, initial_virtual_state, leader_params
 from armsync.control.rn_observer import new_rn_observer
 from armsync.control.safety import new_watchdog
-from armsync.control.sensors import (
+from armsync.engines.progress import Ticker
+from armsync.errors import Interrupted
+from armsync.fast.backend import resolve_backend
+from armsync.fast.bound import bound_entry
+from armsync.fast.family import compiled_arm, compiled_module, python_realistic
+from armsync.hardware.actuators import actuator_dtype
+from armsync.hardware.link import link_arrays, link_dtype, link_report
+from armsync.hardware.sensors import (
     DIFFERENCE,
     IDEAL,
     quantize,
@@ -34,18 +39,16 @@ from armsync.control.sensors import (
     sensor_dtype,
     sensor_settings_dtype,
 )
-from armsync.engines.link import link_arrays, link_dtype, link_report
-from armsync.engines.realistic_loop import (
+from armsync.loop.realistic import (
     ENGINE_WARNING,
     HARDWARE_SIGNALS,
     NON_FINITE_COMMAND,
     EngineViews,
     Feed,
     Records,
-    python_realistic,
     settings_dtype,
 )
-from armsync.engines.state import (
+from armsync.loop.state import (
     failure_of,
     initial_state,
     leader_samples,
@@ -55,12 +58,8 @@ from armsync.engines.state import (
     split_sizes,
     state_sizes,
 )
-from armsync.errors import Interrupted
-from armsync.fast.bound import bound_entry
-from armsync.fast.family import compiled_arm, compiled_module
 from armsync.models.base import Array
-from armsync.progress import Ticker
-from armsync.result import SIGNALS, Failure, row_width, signal_width
+from armsync.results.result import SIGNALS, Failure, row_width, signal_width
 
 __all__ = ["HARDWARE_SIGNALS", "run"]
 
@@ -181,9 +180,9 @@ def _failure(sc: Scenario, code: int, arm: int, t: float) -> Failure:
 def _plants(sc: Scenario, q_m: Array, dq_m: Array, q: Array, dq: Array) -> list[Any]:
     """The leader's and the follower's plant objects, at their initial state.
 
-    A recorded leader has no plant: a :class:`~armsync.plants.StillArm` at ``q_m``.
+    A recorded leader has no plant: a :class:`~armsync.engines.plants.StillArm` at ``q_m``.
     """
-    from armsync.plants import StillArm, make_plant
+    from armsync.engines.plants import StillArm, make_plant
 
     st, hw = sc.simulation, sc.plant
     return [StillArm(qq, dd, name) if name == "leader" and sc.recording is not None else
@@ -197,7 +196,7 @@ def _python_driven(sc: Scenario, backend: str, grid: Array, rng: Any, R: Records
                    q_m: Array, dq_m: Array, q: Array, dq: Array, rows: Array, cond: Array,
                    tick: Ticker) -> tuple[int, Failure | None]:
     """The loop with plant objects (MuJoCo, or any ODE plant) stepped from Python."""
-    from armsync.plants import PlantInstability
+    from armsync.engines.plants import PlantInstability
 
     n, _, n_f = state_sizes(sc)
     plants = _plants(sc, q_m, dq_m, q, dq)
@@ -255,7 +254,7 @@ def _engine_driven(sc: Scenario, grid: Array, rng: Any, R: Records, F: Feed, q_m
     """
     import mujoco
 
-    from armsync.plants import MujocoPlant
+    from armsync.engines.plants import MujocoPlant
 
     hw, n = sc.plant, sc.leader.n
     plants = _plants(sc, q_m, dq_m, q, dq)

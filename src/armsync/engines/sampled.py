@@ -4,7 +4,7 @@ Both controllers are evaluated at the sample instants; torques are held (ZOH); t
 virtual manipulator's state is advanced by forward Euler of (10)-(11), as a
 discrete-time implementation would; the arms are integrated by RK4 with
 ``plant_substeps`` steps per sample. The loop is
-:func:`~armsync.engines.loop.make_loop`'s ``sampled_loop``: compiled end to end for
+:func:`~armsync.loop.compose.make_loop`'s ``sampled_loop``: compiled end to end for
 two-link arms, the same source in numpy otherwise.
 """
 
@@ -14,11 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from armsync.config import Scenario
+from armsync.config.scenario import Scenario
 from armsync.control.params import initial_virtual_state
-from armsync.engines.loop import python_loop
 from armsync.engines.params import loop_args
-from armsync.engines.state import (
+from armsync.engines.progress import Ticker
+from armsync.errors import Interrupted
+from armsync.fast.family import python_loop
+from armsync.loop.state import (
     failure_of,
     initial_state,
     leader_samples,
@@ -29,10 +31,8 @@ from armsync.engines.state import (
     split_sizes,
     state_sizes,
 )
-from armsync.errors import Interrupted
 from armsync.models.base import Array
-from armsync.progress import Ticker
-from armsync.result import SIGNALS, Failure, row_width
+from armsync.results.result import SIGNALS, Failure, row_width
 
 
 def run(sc: Scenario, signals: dict[str, Array], tick: Ticker

@@ -1,6 +1,6 @@
 """The closed loop of two-link (``Planar2``) arms, compiled with numba.
 
-Nothing here is a law: :func:`armsync.engines.loop.make_loop` composes the laws of
+Nothing here is a law: :func:`armsync.loop.compose.make_loop` composes the laws of
 :mod:`armsync.control` with the closed-form terms of :mod:`armsync.models.planar2`, and
 this module compiles the result. Each entry point takes the parameter and state
 records as one-element structured arrays (one unboxing each) and passes their element
@@ -13,8 +13,8 @@ from __future__ import annotations
 import numba
 
 from armsync.control.sync import make_command, make_singularity_check, make_source_command
-from armsync.engines.loop import make_loop
-from armsync.engines.realistic_loop import make_realistic
+from armsync.loop.compose import make_loop
+from armsync.loop.realistic import make_realistic
 from armsync.models import planar2 as P2
 
 jit = numba.njit(cache=True, nogil=True)
@@ -34,7 +34,7 @@ _source_command, _source_sample, _source_check = make_source_command(
 
 @jit
 def rhs(t, y, phase, PL, PF, c_m, c, c_pm, c_p):  # noqa: ANN001, ANN201
-    """The continuous closed loop ``dy/dt`` (:func:`~armsync.engines.loop.make_loop`)."""
+    """The continuous closed loop ``dy/dt`` (:func:`~armsync.loop.compose.make_loop`)."""
     return _rhs(t, y, phase, PL[0], PF[0], c_m, c, c_pm, c_p)
 
 

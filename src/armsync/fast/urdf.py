@@ -1,6 +1,6 @@
 """The closed loop of URDF arms (any n, m in rows of the pose), compiled end to end with numba.
 
-Nothing here is a law or a model term: :func:`armsync.engines.loop.make_loop` composes
+Nothing here is a law or a model term: :func:`armsync.loop.compose.make_loop` composes
 the laws of :mod:`armsync.control` with the term functions of
 :mod:`armsync.models.urdf_terms` (the rigid-body algorithms of :mod:`armsync.models.chain`
 on the arm's own Pinocchio data, equal to Pinocchio's calls to 1e-12), and this module
@@ -18,9 +18,9 @@ import numba
 from numba.extending import register_jitable
 
 from armsync.control.sync import make_command, make_singularity_check, make_source_command
-from armsync.engines.loop import make_loop
-from armsync.engines.realistic_loop import make_realistic
-from armsync.engines.state import jacobian_det
+from armsync.loop.compose import make_loop
+from armsync.loop.realistic import make_realistic
+from armsync.loop.state import jacobian_det
 from armsync.models import urdf_terms as U
 
 jit = numba.njit(cache=True, nogil=True)
@@ -51,7 +51,7 @@ _source_command, _source_sample, _source_check = make_source_command(
 
 @jit
 def rhs(t, y, phase, PL, PF, c_m, c, c_pm, c_p):  # noqa: ANN001, ANN201
-    """The continuous closed loop ``dy/dt`` (:func:`~armsync.engines.loop.make_loop`)."""
+    """The continuous closed loop ``dy/dt`` (:func:`~armsync.loop.compose.make_loop`)."""
     return _rhs(t, y, phase, PL[0], PF[0], c_m, c, c_pm, c_p)
 
 

@@ -1,4 +1,4 @@
-"""Live use: :class:`~armsync.controller.SyncController` in a real-time loop (issue 15).
+"""Live use: :class:`~armsync.live.controller.SyncController` in a real-time loop (issue 15).
 
 :mod:`armsync.live.udp` streams a leader's measured joint positions as UDP datagrams and
 runs the controller in a fixed-rate loop fed by them, with a simulated follower;

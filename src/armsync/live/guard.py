@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from armsync.config_leader import MAX_SPEED, joint_limits, velocity_limits
+from armsync.config.leader import MAX_SPEED, joint_limits, velocity_limits
 from armsync.models.base import Array
 
 #: Sequence numbers accepted ahead of the newest: 4096 samples, 4 s at 1 kHz (a longer
@@ -138,7 +138,7 @@ def guard_for(leader: Any, **settings: Any) -> Guard:
 
     ``settings`` are the other fields (``peer``, ``key``, ...). A Pinocchio model's
     ``velocityLimit`` gives ``max_speed`` where it is finite and > 0 (else
-    :data:`MAX_SPEED`); the limits come from :func:`armsync.config_leader.joint_limits`.
+    :data:`MAX_SPEED`); the limits come from :func:`armsync.config.leader.joint_limits`.
     """
     n = leader.n
     lo, hi = joint_limits(leader)

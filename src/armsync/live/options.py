@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from armsync.config import Scenario
+from armsync.config.scenario import Scenario
 from armsync.errors import InputError
 from armsync.live.guard import KEY_ENV, MAX_PER_TICK, MAX_SPEED, SEQ_WINDOW
 from armsync.live.sender import check_port, leader_stream, stream_leader, udp_address
@@ -101,7 +101,7 @@ def check_options(a: argparse.Namespace) -> None:
 
 def scenario_option(name: str) -> Scenario:
     """``--scenario``: the loaded scenario (its ``InputError`` naming the option)."""
-    from armsync.scenario import load_scenario
+    from armsync.config.files import load_scenario
 
     try:
         return load_scenario(name)

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from armsync.config import Scenario
+from armsync.config.scenario import Scenario
 from armsync.live.wire import encode
 from armsync.models.base import Array
 
@@ -70,7 +70,7 @@ def leader_samples(scenario: Scenario, rate_hz: float, duration_s: float) -> Arr
     "recorded"``) is its recording as a receiver at ``rate_hz`` sees it: row ``k`` is the
     latest sample whose stamp has passed at ``k / rate_hz``
     (:func:`armsync.recording.hold.hold_on_grid`, the simulator's rule; a NaN row, a
-    missing sample, passes). A simulated leader is :func:`armsync.simulator.simulate` of
+    missing sample, passes). A simulated leader is :func:`armsync.engines.simulator.simulate` of
     ``scenario`` with ``t_end = duration_s``, its nearest samples to ``k / rate_hz``.
     """
     times = np.arange(round(duration_s * rate_hz)) / rate_hz
@@ -79,7 +79,7 @@ def leader_samples(scenario: Scenario, rate_hz: float, duration_s: float) -> Arr
 
         data = scenario.recording.data
         return np.ascontiguousarray(hold_on_grid(data.t, data.q, times)[0])
-    from armsync.simulator import simulate
+    from armsync.engines.simulator import simulate
 
     sim = dataclasses.replace(scenario.simulation, t_end=duration_s)
     result = simulate(dataclasses.replace(scenario, simulation=sim))

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from armsync.config import Scenario
+from armsync.config.scenario import Scenario
 from armsync.models.base import Array, coordinate_groups
 
 #: The per-tick records, by name: shape ``(ticks,)`` or ``(ticks, joints)``.
@@ -81,7 +81,7 @@ def summarize(scenario: Scenario, ctrl: Any, inbox: Any, records: dict[str, Arra
               rate_hz: float, late: int, backend: str, address: Any) -> LiveRun:
     """The :class:`LiveRun` of a finished loop.
 
-    ``ctrl`` is the loop's :class:`~armsync.controller.SyncController` (read through its
+    ``ctrl`` is the loop's :class:`~armsync.live.controller.SyncController` (read through its
     public ``leader_samples_missed``, ``safe_mode_since`` and ``events``), ``inbox`` its
     :class:`~armsync.live.udp.Inbox` (the link's counters).
     """

@@ -7,9 +7,9 @@ sample (:func:`encode`: ``seq``, ``stamp``, the leader's ``n_m`` positions ``q_m
 endian).
 :func:`run_receiver` is the follower's side: every tick of a fixed-rate loop it drains a
 non-blocking socket, keeps the newest sample, calls
-:meth:`armsync.controller.SyncController.command` (with ``None`` when no new sample came,
+:meth:`armsync.live.controller.SyncController.command` (with ``None`` when no new sample came,
 so that the controller's watchdog sees the silence), and advances the scenario's follower
-(``n`` joints, :func:`armsync.plants.make_plant` with its ``[plant]``, MuJoCo or the ODE,
+(``n`` joints, :func:`armsync.engines.plants.make_plant` with its ``[plant]``, MuJoCo or the ODE,
 as the sampled simulator does) by the measured period.
 The receiver takes datagrams under the peer rule of :mod:`armsync.live.guard` (one
 peer, a sequence window, plausible positions, a bound on the datagrams read per tick, an
@@ -41,9 +41,9 @@ from typing import Any
 
 import numpy as np
 
-from armsync.backend import Backend
-from armsync.config import Scenario
+from armsync.config.scenario import Scenario
 from armsync.errors import InputError
+from armsync.fast.backend import Backend
 from armsync.live.guard import (
     Guard,
     guard_for,
@@ -117,7 +117,7 @@ def run_receiver(source: socket.socket | tuple[str, int], scenario: Scenario, *,
     """Run the controller at ``rate_hz`` for ``duration_s``, fed by UDP datagrams.
 
     ``source``: a bound socket (:func:`bind_receiver`) or ``(host, port)`` to bind.
-    ``scenario`` supplies the controller (:class:`~armsync.controller.SyncController`,
+    ``scenario`` supplies the controller (:class:`~armsync.live.controller.SyncController`,
     ``backend``) and the simulated follower (its ``[plant]``, MuJoCo or the ODE, at the
     simulator's initial state: IK of ``initial.x``, at rest); ``rate_hz`` defaults to its
     ``sample_rate_hz``. A datagram carries the leader's ``n_m`` joints (one of another
@@ -139,12 +139,12 @@ def run_receiver(source: socket.socket | tuple[str, int], scenario: Scenario, *,
        after ``safety.leader_timeout_s``).
 
     Returns the per-tick records and :func:`~armsync.live.stats.summarize` of them. The
-    garbage collector is off during the loop. A :class:`~armsync.controller.NonFiniteCommand`
+    garbage collector is off during the loop. A :class:`~armsync.live.controller.NonFiniteCommand`
     ends the loop (it propagates).
     """
-    from armsync.controller import SyncController
-    from armsync.engines.state import initial_state, split_sizes, state_sizes
-    from armsync.plants import make_plant
+    from armsync.engines.plants import make_plant
+    from armsync.live.controller import SyncController
+    from armsync.loop.state import initial_state, split_sizes, state_sizes
 
     rate = scenario.simulation.sample_rate_hz if rate_hz is None else rate_hz
     if not (math.isfinite(rate) and rate > 0 and math.isfinite(duration_s) and duration_s > 0):
@@ -249,7 +249,7 @@ def demo(scenario: str = "paper", *, duration_s: float = 1.0, rate_hz: float = 1
     receiver is ready. With ``key``, both sign and check (the sender reads it from a
     temporary file of mode 0600, never from its command line).
     """
-    from armsync.scenario import load_scenario
+    from armsync.config.files import load_scenario
 
     sc = load_scenario(scenario)
     with bind_receiver("127.0.0.1", 0) as sock, tempfile.TemporaryDirectory() as tmp:

@@ -21,9 +21,8 @@ from __future__ import annotations
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import NDArray
 
-Array = NDArray[np.floating[Any]]
+from armsync.linalg import Array as Array  # the float-array type, defined with the algebra
 
 
 @runtime_checkable

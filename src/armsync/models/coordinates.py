@@ -18,7 +18,7 @@ rows of the pose's. Named choices:
 ===================  =====================================  ===
 
 An arm needs at least as many joints as coordinates (``n >= m``); ``n > m`` makes it
-redundant (:mod:`armsync.opspace`). Fewer joints than coordinates is refused by
+redundant (:mod:`armsync.models.opspace`). Fewer joints than coordinates is refused by
 :func:`check_joint_count`, with the components to drop.
 """
 

@@ -4,7 +4,7 @@ A :class:`~armsync.models.pinocchio_arm.PinocchioArm` in rows of the pose become
 :class:`UrdfArrays` (:func:`urdf_arrays`): its kinematic chain and inertias as Pinocchio
 holds them (:func:`armsync.models.chain.chain_of`), its coordinate rows, reference
 rotation, armature and friction. The functions here have the form every arm family gives
-:func:`armsync.engines.loop.make_loop` (``kinematics``, ``terms``, ``joint_terms``,
+:func:`armsync.loop.compose.make_loop` (``kinematics``, ``terms``, ``joint_terms``,
 ``accel``, ``singularity``, ``regressor``), as :mod:`armsync.models.planar2`'s do for two-link arms:
 rigid-body algorithms of :mod:`armsync.models.chain` (equal to Pinocchio's to 1e-12,
 tests/test_chain.py) composed with the pose coordinates of :mod:`armsync.models.pose`. They
@@ -134,7 +134,7 @@ def accel(c: UrdfArrays, q: Array, dq: Array, tau: Array) -> Array:
     ``M ddq + C dq + g = tau - f - F dq`` (the friction ``f`` beyond Assumption 1 and the
     viscous ``F dq`` moved to the torque side) is what
     :func:`armsync.models.chain_aba.aba` solves, in O(n) and without forming ``M``;
-    :func:`armsync.opspace.forward_dynamics` on :func:`joint_terms` is the same equation
+    :func:`armsync.models.opspace.forward_dynamics` on :func:`joint_terms` is the same equation
     by the mass matrix (tests/test_chain_aba.py: to 1e-10).
     """
     f = friction(c.F_c, c.F_s, c.v_s, c.eps, dq)

@@ -180,7 +180,7 @@ def _stability_section(d: OutputDir) -> tuple[str, str, str] | None:
 
 
 def _versions_section(d: OutputDir) -> tuple[str, str, str]:
-    from armsync.versions import installed_versions
+    from armsync.results.versions import installed_versions
 
     made, current = d.versions, installed_versions(REPORT_PACKAGES)
     names = list(dict.fromkeys([*made, *current]))

@@ -10,11 +10,11 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from armsync import palette
 from armsync.analysis.metrics import error_norm, follower_view
 from armsync.models.base import Array, coordinate_groups
-from armsync.plots import component_names, error_rows
-from armsync.result import Result
+from armsync.outputs import palette
+from armsync.outputs.plots import component_names, error_rows
+from armsync.results.result import Result
 
 #: Most points per trace; longer series are strided (the PNG figures keep every sample).
 MAX_POINTS = 6000
@@ -42,7 +42,7 @@ def _layout(fig: go.Figure, title: str, y_title: str, x_title: str = "t [s]") ->
 def error_norms(result: Result) -> list[go.Figure]:
     """‖x − x_m‖, ‖x_v − x_m‖, ‖x − x_v‖ against time, per coordinate group.
 
-    The pairs of ``metrics.json`` (:func:`armsync.plots.error_rows`): with a ``[mapping]``
+    The pairs of ``metrics.json`` (:func:`armsync.outputs.plots.error_rows`): with a ``[mapping]``
     the sync and coordination errors are against the mapped ``A x_m + o``, ``A x_v + o``.
     """
     t = result.t
@@ -64,7 +64,7 @@ def error_norms(result: Result) -> list[go.Figure]:
 def error_components(result: Result) -> go.Figure:
     """The paper's Figure 2: every component of each error pair, positions and velocities.
 
-    Rows as :func:`armsync.plots.error_rows` (x - x_m, x_v - x_m, x - x_v; mapped as in
+    Rows as :func:`armsync.outputs.plots.error_rows` (x - x_m, x_v - x_m, x - x_v; mapped as in
     ``metrics.json``); columns the positions [m] then the velocities [m/s], per coordinate
     group (an orientation adds its angles [rad] and rates [rad/s]), as in ``figure2.png``.
     """

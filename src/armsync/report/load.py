@@ -10,9 +10,9 @@ from pathlib import Path
 from typing import Any, Literal
 
 from armsync.errors import InputError
-from armsync.outputs import timeseries_file
-from armsync.result import Result
-from armsync.result_load import load_result
+from armsync.results.load import load_result
+from armsync.results.result import Result
+from armsync.results.timeseries import timeseries_file
 
 Kind = Literal["run", "theory", "frontier", "comparison", "sweep-gains", "sweep"]
 
@@ -34,7 +34,7 @@ class OutputDir:
     scenario: dict[str, Any] | None
     metrics: dict[str, Any] | None
     result: Result | None = None
-    """The run of a run or theory directory (:func:`armsync.result_load.load_result`)."""
+    """The run of a run or theory directory (:func:`armsync.results.load.load_result`)."""
     rows: list[dict[str, Any]] = field(default_factory=list)
     extra: dict[str, Any] = field(default_factory=dict)
     images: list[Path] = field(default_factory=list)

@@ -2,7 +2,7 @@
 
 One figure per numeric swept parameter (a vector parameter gives one per component; a
 sweep with none is plotted against the point index), with one panel per metric of
-:data:`METRICS`. Points are coloured by status (:data:`armsync.palette.STATUS_COLORS`);
+:data:`METRICS`. Points are coloured by status (:data:`armsync.outputs.palette.STATUS_COLORS`);
 a failed point has no metrics and is drawn as a cross at the bottom of each panel.
 """
 
@@ -16,7 +16,7 @@ from typing import Any
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from armsync import palette
+from armsync.outputs import palette
 
 #: Prefix of the table's columns that hold a point's overrides (as JSON text).
 OVERRIDE = "override."

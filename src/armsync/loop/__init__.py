@@ -1,0 +1,1 @@
+"""The closed loop composed once from the laws: state layout, ideal and realistic loops."""

@@ -1,0 +1,1 @@
+"""Many runs: sweeps, comparisons of velocity sources, gain sweeps, on processes or Dask."""
