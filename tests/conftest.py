@@ -1,14 +1,43 @@
-"""Shared fixtures: the expensive closed-loop runs are made once per test session."""
+"""Shared fixtures: the expensive closed-loop runs are made once per test session.
+
+Under pytest-xdist (``./dev test`` runs ``-n 2``) the controller process compiles the
+kernels first, in two processes at once (:mod:`tests.compile_kernels`), so that the
+workers load them from numba's cache instead of each compiling the same ones.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 
 import armsync
 from armsync.config import Scenario
 from armsync.results.result import Result
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Compile the kernels before xdist's workers start (the controller only)."""
+    config = session.config
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None) \
+            or os.environ.get("ARMSYNC_TEST_NO_PRECOMPILE"):
+        return
+    start = time.perf_counter()
+    procs = [subprocess.Popen([sys.executable, "-m", "tests.compile_kernels", group],
+                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True) for group in ("urdf", "rest")]
+    outputs = [p.communicate()[0] for p in procs]
+    for p, out in zip(procs, outputs, strict=True):
+        if p.returncode != 0:  # the tests that need the kernel will say why
+            sys.stderr.write(f"tests/compile_kernels.py failed (rc {p.returncode}):\n{out}")
+    sys.stderr.write(f"kernels compiled or loaded in {time.perf_counter() - start:.0f} s\n")
 
 
 def with_sim(sc: Scenario, **changes: object) -> Scenario:

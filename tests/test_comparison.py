@@ -89,6 +89,7 @@ def test_estimator_rejects_the_virtual_manipulator_name() -> None:
         Estimator("virtual-manipulator", 1.0, np.zeros(2))
 
 
+@pytest.mark.slow
 def test_comparison_runs_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "cmp"
     assert main(["compare", "paper", "--out", str(out), "--seeds", "2", "--t-end", "6",

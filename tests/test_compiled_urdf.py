@@ -80,6 +80,7 @@ def test_auto_compiles_urdf_pairs_and_says_why_not() -> None:
         resolve_backend(adaptive, "numba")
 
 
+@pytest.mark.slow
 def test_one_compile_serves_every_pair_of_urdf_arms_of_one_size() -> None:
     """Arms are data (:class:`UrdfArrays`): every 6 -> 6 pair shares one compiled type.
 
@@ -99,6 +100,7 @@ def test_one_compile_serves_every_pair_of_urdf_arms_of_one_size() -> None:
     assert run("ur5-to-panda") <= first + 1  # 6 -> 7: its records have other sizes
 
 
+@pytest.mark.slow
 def test_the_continuous_engine_takes_a_redundant_follower() -> None:
     """ur5-to-panda (6 -> 7) as one ODE: compiled equals numpy; the follower tracks."""
     sc = with_sim(armsync.load_scenario("ur5-to-panda"), mode="continuous", t_end=0.3)

@@ -268,7 +268,8 @@ def _attempt(block: Block, state: PageState) -> None:
         state.done.add(block.line)
 
 
-@pytest.mark.parametrize("block", ALL_BLOCKS, ids=[b.id for b in ALL_BLOCKS])
+@pytest.mark.parametrize("block", [pytest.param(b, marks=pytest.mark.xdist_group(b.page))
+                                   for b in ALL_BLOCKS], ids=[b.id for b in ALL_BLOCKS])
 def test_doc_example(block: Block, tmp_path_factory: pytest.TempPathFactory) -> None:
     state = _state(block.page, tmp_path_factory)
     for earlier in (b for b in ALL_BLOCKS if b.page == block.page and b.line < block.line):
