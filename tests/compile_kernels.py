@@ -1,13 +1,16 @@
 """Compile the kernels the suite runs, before its workers start (``tests/conftest.py``).
 
-numba keeps compiled kernels in an on-disk cache (:mod:`armsync.fast`); two pytest-xdist
-workers that need the same kernel at once would each compile it (a URDF loop takes a
-minute or two). So the controller process runs this module twice at once, one group of
-kernels each, short runs and one controller sample per kind, and the workers then load
-every kernel from the cache. What a group misses still compiles in the worker that needs
-it: this is a head start, never a condition of any test.
+numba keeps compiled kernels in an on-disk cache (:mod:`armsync.fast`). Its cache is not
+safe across processes for one function: two processes that compile two signatures of a
+function at once can each write entry 1 of its index, and a later load runs the wrong
+machine code (a segmentation fault, seen with two xdist workers). So the controller
+process runs this module twice at once, on disjoint sets of compiled functions (``urdf``:
+the URDF loop of :mod:`armsync.fast.urdf`; ``rest``: the two-link loop and the fused pose
+step), and each worker then starts from a copy of that cache in a directory of its own.
+What a group misses still compiles in the worker that needs it: this is a head start,
+never a condition of any test.
 
-``python -m tests.compile_kernels GROUP`` (``urdf`` or ``rest``).
+``python -m tests.compile_kernels GROUP``.
 """
 
 from __future__ import annotations
@@ -38,10 +41,10 @@ def _run(sc: armsync.Scenario) -> Result:
     return result
 
 
-def _controllers(sc: armsync.Scenario, backend: str, sources: tuple[str, ...]) -> None:
-    """One sample of the controller of ``sc`` on ``backend`` for each velocity source."""
-    res = _run(dataclasses.replace(sc, simulation=dataclasses.replace(sc.simulation,
-                                                                      mode="sampled")))
+def _controllers(name: str, backend: str, sources: tuple[str, ...]) -> None:
+    """One sample of the controller of ``name`` on ``backend`` for each velocity source."""
+    sc = _short(name, mode="sampled", backend=backend)  # the run: this group's kernels only
+    res = _run(sc)
     for source in sources:
         fc = dataclasses.replace(sc.follower_control, velocity_source=source)
         ctrl = SyncController(dataclasses.replace(sc, follower_control=fc),
@@ -53,15 +56,16 @@ def _controllers(sc: armsync.Scenario, backend: str, sources: tuple[str, ...]) -
 
 
 def urdf() -> None:
-    """URDF arms of equal size (ur5-to-ur10): every engine and the controller."""
-    _run(_short("ur5-to-ur10", mode="sampled"))
-    _run(_short("ur5-to-ur10", mode="continuous"))
-    _controllers(_short("ur5-to-ur10"), "numba", ("virtual-manipulator",))
-    _controllers(_short("ur5-to-ur10"), "fused", ("virtual-manipulator", "finite-difference"))
+    """URDF arms compiled end to end (every size pair of the built-ins): engines, controller."""
+    for name in ("ur5-to-ur10", "ur5-to-panda"):
+        _run(_short(name, mode="sampled"))
+        _run(_short(name, mode="continuous"))
+    _run(_short("so101-to-ur5"))
+    _controllers("ur5-to-ur10", "numba", ("virtual-manipulator", "finite-difference"))
 
 
 def rest() -> None:
-    """Two-link arms on every engine; URDF arms of different sizes."""
+    """Two-link arms on every engine, and the fused pose step of URDF arms."""
     for name in ("paper", "paper-recorded"):
         _run(_short(name, mode="sampled"))
     _run(_short("paper", mode="continuous"))
@@ -69,10 +73,9 @@ def rest() -> None:
     _run(realistic)
     _run(dataclasses.replace(realistic, plant=PlantSettings()))
     _run(_short("paper-mujoco"))
-    _controllers(_short("paper"), "numba", ("virtual-manipulator", "finite-difference"))
-    _run(_short("ur5-to-panda", mode="sampled"))
-    _run(_short("so101-to-ur5"))
-    _controllers(_short("so101-to-ur5"), "fused", ("virtual-manipulator", "finite-difference"))
+    _controllers("paper", "numba", ("virtual-manipulator", "finite-difference"))
+    for name in ("ur5-to-ur10", "so101-to-ur5"):
+        _controllers(name, "fused", ("virtual-manipulator", "finite-difference"))
 
 
 GROUPS = {"urdf": urdf, "rest": rest}

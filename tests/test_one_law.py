@@ -358,7 +358,7 @@ ASSEMBLY = {
     "make_side": {"control/sync.py", "fast/pose.py"},  # the fused path: other terms only
     # the follower's, in control/sync.py; the leader's tracker, once, in the loop; the
     # model inspection of opspace_terms (analysis and the leader's numpy API)
-    "opspace_from_joint": {"control/sync.py", "engines/loop.py", "opspace.py"},
+    "opspace_from_joint": {"control/sync.py", "loop/compose.py", "models/opspace.py"},
 }
 
 

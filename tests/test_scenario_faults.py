@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import armsync.config
+import armsync.config.scenario
 from armsync.cli import main
 from armsync.config.files import ScenarioError, from_dict, resolve
 from armsync.recording.lerobot import write_synthetic
@@ -61,7 +61,7 @@ def test_a_singularity_crossed_between_two_samples_stops_the_run_as_singular(
         leader_csv: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
         capsys: pytest.CaptureFixture[str], backend: str) -> None:
     """Without the reach check, the follower's elbow passes q2 = 0 between two ticks."""
-    monkeypatch.setattr(armsync.config, "check_mapped_recording", lambda sc: None,
+    monkeypatch.setattr(armsync.config.scenario, "check_mapped_recording", lambda sc: None,
                         raising=False)
     out = tmp_path / "o"
     rc = main(_teleop(leader_csv, out, "--set", "mapping.offset=[10.0,10.0]", "--set",
