@@ -89,6 +89,31 @@ def test_bad_sweeps_are_rejected_before_anything_runs(tmp_path: Path, patch: str
     assert not out.exists()
 
 
+def test_a_sweep_on_workers_compiles_its_kernels_first(tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """The parent compiles the pending points' kernels before its workers start (numba's
+    cache is not safe for processes compiling signatures of one function at once)."""
+    import armsync.studies.sweep as sweep_module
+
+    calls: list[list[object]] = []
+    real = sweep_module.compile_first
+
+    def recording(scenarios, write):  # type: ignore[no-untyped-def]
+        assert not (tmp_path / "out" / "points").exists() or not any(
+            (tmp_path / "out" / "points").glob("*.json"))  # before any point has run
+        calls.append(list(scenarios))
+        real(calls[-1], write)
+
+    monkeypatch.setattr(sweep_module, "compile_first", recording)
+    sweep = load_sweep(write(tmp_path, FAST))
+    run_sweep(sweep, tmp_path / "out", workers=2, progress=False)
+    assert len(calls) == 1
+    # the 8 points with x_m = [3, 0] are out of the leader's reach: refused when built
+    assert len(calls[0]) == 8 and all(sc.simulation.mode == "sampled" for sc in calls[0])
+    run_sweep(sweep, tmp_path / "one", workers=1, progress=False)
+    assert len(calls) == 1  # one process compiles as it goes
+
+
 def test_one_and_two_workers_give_identical_tables(tmp_path: Path) -> None:
     path = write(tmp_path, FAST)
     a, b = tmp_path / "a", tmp_path / "b"

@@ -29,12 +29,14 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import itertools
 import json
 import os
+import sys
 import time
 import tomllib
 import traceback
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, overload
 
@@ -42,6 +44,7 @@ import numpy as np
 
 from armsync.atomic import register, write_text_atomic
 from armsync.config.files import ScenarioError, from_dict, resolve
+from armsync.studies.jobs import compile_first
 from armsync.studies.sweep_spec import (
     Combinations,
     SweepError,
@@ -276,7 +279,29 @@ def _pending(sweep: Sweep, out: Path) -> tuple[int, Iterator[Point]]:
     return len(sweep.points) - len(done), todo
 
 
-def _iter_results(sweep: Sweep, todo: Iterator[Point], workers: int, scheduler: str | None,
+#: Pending points whose kernels are compiled before the workers start (a sweep of millions
+#: of points is not built whole to find its kinds).
+COMPILE_FIRST_POINTS = 256
+
+
+def _scenarios(base_raw: dict[str, Any], points: Sequence[Point]) -> Iterator[Any]:
+    """The scenarios of ``points`` that build (an invalid one fails in its run, recorded).
+
+    Those of the first :data:`COMPILE_FIRST_POINTS` pending points are compiled before
+    the workers start (:func:`~armsync.studies.jobs.compile_first`; a kind that appears
+    only later compiles in its worker, as without this): numba's
+    on-disk cache is not safe for processes that compile different signatures of one
+    function at once (a sweep over arms of different sizes), and workers that compile the
+    same kernels at once only repeat each other's work.
+    """
+    for p in points:
+        try:
+            yield from_dict(point_raw(base_raw, p))
+        except (ScenarioError, ValueError):
+            continue
+
+
+def _iter_results(sweep: Sweep, todo: Iterable[Point], workers: int, scheduler: str | None,
                   keep: str | None) -> Iterator[dict[str, Any]]:
     if scheduler:
         from armsync.studies.sweep_dask import dask_results
@@ -319,7 +344,12 @@ def run_sweep(sweep: Sweep, out: Path, *, workers: int = 1, scheduler: str | Non
     else:
         write_text_atomic(meta, json.dumps({"name": sweep.name, "digest": sweep.digest,
                                             "points": len(sweep.points)}, indent=2) + "\n")
-    n_todo, todo = _pending(sweep, out)
+    n_todo, pending = _pending(sweep, out)
+    head = list(itertools.islice(pending, COMPILE_FIRST_POINTS))
+    todo = itertools.chain(head, pending)
+    if workers > 1 or scheduler:  # the kernels compiled here, before any worker starts
+        compile_first(_scenarios(sweep.base_raw, head),
+                      lambda text: print(text, file=sys.stderr, flush=True))
     keep = str(out / "runs") if keep_results else None
     if keep:  # written by the workers: listed here, by the process that claimed out
         register(Path(keep))
