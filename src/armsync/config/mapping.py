@@ -26,6 +26,7 @@ import numpy as np
 
 from armsync.models.base import ArmModel, Array, coordinate_count, coordinate_groups
 from armsync.models.coordinates import components
+from armsync.models.mapping import map_record, map_series
 from armsync.models.planar2 import Planar2
 from armsync.models.pose import matrix_from_zyx, zyx_from_matrix
 
@@ -117,22 +118,16 @@ class ResolvedMap:
 
     def apply(self, x: Array) -> Array:
         """The mapped point ``A x + o`` (for checks before a run): :func:`map_series`."""
-        from armsync.models.mapping import map_series  # (control imports config)
-
         X = np.atleast_2d(np.asarray(x, dtype=float))
         return map_series(self.record(), X, X)[0].reshape(np.shape(x))
 
     def apply_rows(self, X: Array) -> Array:
         """``A x + o`` of each row of ``X`` (:func:`map_series`)."""
-        from armsync.models.mapping import map_series
-
         X = np.asarray(X, dtype=float)
         return map_series(self.record(), X, X)[0]
 
     def record(self) -> np.ndarray:
         """The map as the parameter record element the laws read (:func:`map_record`)."""
-        from armsync.models.mapping import map_record
-
         return map_record(self.A, self.o, not self.identity)[0]
 
 

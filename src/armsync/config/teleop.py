@@ -30,9 +30,13 @@ from typing import Any
 
 import numpy as np
 
+from armsync.config.files import arm_class, resolve
+from armsync.config.leader import recorded_leader, split_leader
 from armsync.config.mapping import yaw_of
 from armsync.errors import InputError
 from armsync.models.base import ArmModel, coordinate_groups
+from armsync.recording import check_path, format_of, reader
+from armsync.recording.table import table_columns
 
 ROLES = ("leader", "follower")
 #: Each arm's table for each role: ``(built-in scenario, its table)``. An arm without a
@@ -102,8 +106,6 @@ def preset_scenario(leader: str, follower: str, recording: dict[str, Any]) -> di
     ``[follower_control]`` and the controller rate from the follower's (one scenario for a
     pair, whose ``[mapping]`` is kept: ``default = "reach"`` fills what it leaves out).
     """
-    from armsync.config.files import resolve
-
     lead, foll = sources(leader, follower)
     raw_m, raw_f = resolve(lead.scenario), resolve(foll.scenario)
     mapping = dict(raw_f.get("mapping") or {}) if lead.scenario == foll.scenario else {}
@@ -127,8 +129,6 @@ def home(source: ArmSource) -> list[float]:
 
     ``initial.x`` of a follower table, ``initial.x_m`` (else ``x_v``) of a leader table.
     """
-    from armsync.config.files import resolve
-
     initial = resolve(source.scenario).get("initial") or {}
     keys = ("x",) if source.table == "follower" else ("x_m", "x_v")
     value = next((initial[k] for k in keys if k in initial), None)
@@ -140,9 +140,6 @@ def home(source: ArmSource) -> list[float]:
 
 def arm_model(raw: dict[str, Any], side: str) -> ArmModel:
     """The model of the raw ``[leader]``/``[follower]`` table (``InputError``: the field)."""
-    from armsync.config.files import arm_class
-    from armsync.config.leader import split_leader
-
     values = dict(raw.get(side) or {})
     try:
         if side == "leader":
@@ -186,9 +183,6 @@ def recording_table(path: Path, *, fmt: str | None = None, units: str | None = N
     InputError
         Naming ``RECORDING`` or the option at fault.
     """
-    from armsync.recording import check_path, format_of, reader
-    from armsync.recording.table import table_columns
-
     path = Path(path).expanduser().absolute()  # not resolve(): a symlink loop raises there
     if not path.exists() and not path.is_symlink():
         raise InputError(f"RECORDING: {path}: no such file or folder")
@@ -255,8 +249,6 @@ def check_pair(raw: dict[str, Any], leader: ArmModel, follower: ArmModel,
 
 def first_pose(raw: dict[str, Any], leader: ArmModel) -> np.ndarray:
     """``x_m(0)``: the leader's operational coordinates at the recording's first sample."""
-    from armsync.config.leader import recorded_leader
-
     try:
         rec = recorded_leader(dict(raw["leader"]["recording"]), leader)
     except InputError:

@@ -42,6 +42,7 @@ from numba.extending import register_jitable
 from armsync.linalg import add, mm, mtv, mv, scale, sub
 from armsync.models.base import Array
 from armsync.models.opspace import nullspace_torque
+from armsync.models.planar2 import Planar2
 
 #: Codes of the follower laws inside compiled code (``FollowerControl.law`` names them).
 PAPER, VIRTUAL_FF, ORACLE_FF, ADAPTIVE = 0, 1, 2, 3
@@ -143,8 +144,6 @@ def clamp_to_reach(x: Array, dx: Array, r_lo: float, r_hi: float) -> tuple[Array
 
 def reach_annulus(model: object, margin: float) -> tuple[float, float]:
     """``(r_lo, r_hi)`` of :func:`clamp_to_reach` for ``model``: none unless two-link."""
-    from armsync.models.planar2 import Planar2
-
     if margin <= 0 or not isinstance(model, Planar2):
         return 0.0, math.inf
     return abs(model.a1 - model.a2) + margin, model.a1 + model.a2 - margin

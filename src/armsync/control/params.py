@@ -17,6 +17,8 @@ from armsync.config.scenario import Scenario
 from armsync.control.follower import LAW_CODES, reach_annulus
 from armsync.models.base import coordinate_count
 from armsync.models.mapping import map_fields
+from armsync.models.planar2 import Planar2
+from armsync.models.planar2_plant import PARAMETERS
 
 
 def follower_dtype(n: int, p: int, n_f: int | None = None) -> np.dtype:
@@ -70,9 +72,6 @@ def dynamic_parameters(model: object) -> tuple[np.ndarray, np.ndarray, np.ndarra
     ``group``: :data:`INERTIA`, :data:`GRAVITY` or :data:`FRICTION` per parameter;
     ``coulomb``: which are Coulomb levels. A model without a regressor gives one zero.
     """
-    from armsync.models.planar2 import Planar2
-    from armsync.models.planar2_plant import PARAMETERS
-
     get = getattr(model, "dynamic_parameters", None)
     if get is None:
         return np.zeros(1), np.zeros(1, int), np.zeros(1, bool)

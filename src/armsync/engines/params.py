@@ -8,6 +8,8 @@ import numpy as np
 
 from armsync.config.scenario import Scenario
 from armsync.control.params import follower_params, leader_params
+from armsync.fast.backend import resolve_backend
+from armsync.fast.family import compiled_arm, compiled_module
 
 
 class LoopArgs(NamedTuple):
@@ -36,19 +38,14 @@ class LoopArgs(NamedTuple):
     @property
     def module(self) -> Any:
         """The compiled loop's entry points (backend ``"numba"`` only)."""
-        from armsync.fast.family import compiled_module
-
         return compiled_module(self.scenario)
 
 
 def loop_args(sc: Scenario) -> LoopArgs:
     """The loop arguments of ``sc`` for the backend :func:`resolve_backend` chooses."""
-    from armsync.fast.backend import resolve_backend
-
     backend = resolve_backend(sc, sc.simulation.backend)
     models = (sc.leader, sc.controller_follower, sc.leader, sc.follower)
     if backend == "numba":
-        from armsync.fast.family import compiled_arm
 
         arms: Any = [compiled_arm(m, sc) for m in models]
     else:

@@ -59,6 +59,7 @@ from armsync.control.sync import (
     make_source_command,
 )
 from armsync.errors import InputError
+from armsync.fast import pose
 from armsync.fast.backend import Backend, resolve_backend
 from armsync.fast.bound import bound_entry
 from armsync.fast.family import compiled_arm, compiled_module
@@ -211,7 +212,6 @@ class SyncController:
             self._command_fn: Any = fast.command
             self._singular_fn = fast.singular_reason
         elif self.backend == "fused":
-            from armsync.fast import pose
 
             self._step_fn = _on_elements(pose.controller_step, 2)
             self._command_fn = pose.command
@@ -231,7 +231,6 @@ class SyncController:
             self._command_fn = fast.source_command
             self._singular_fn = fast.source_singular_reason
         elif self.backend == "fused":
-            from armsync.fast import pose
 
             self._step_fn = _on_elements(pose.source_sample, 2)
             self._command_fn = pose.source_command

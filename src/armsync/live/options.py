@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+from armsync.config.files import load_scenario
 from armsync.config.scenario import Scenario
 from armsync.errors import InputError
 from armsync.live.guard import KEY_ENV, MAX_PER_TICK, MAX_SPEED, SEQ_WINDOW
@@ -101,8 +102,6 @@ def check_options(a: argparse.Namespace) -> None:
 
 def scenario_option(name: str) -> Scenario:
     """``--scenario``: the loaded scenario (its ``InputError`` naming the option)."""
-    from armsync.config.files import load_scenario
-
     try:
         return load_scenario(name)
     except InputError as exc:

@@ -23,8 +23,10 @@ from typing import Any
 import numpy as np
 
 from armsync.config.scenario import Scenario
+from armsync.engines.simulator import simulate
 from armsync.live.wire import encode
 from armsync.models.base import Array
+from armsync.recording.hold import hold_on_grid
 
 #: The last part of every wait that is spun instead of slept [s]: ``time.sleep`` wakes up
 #: 50-100 us late on Linux (timer slack and scheduling); spinning the rest absorbs that.
@@ -75,11 +77,9 @@ def leader_samples(scenario: Scenario, rate_hz: float, duration_s: float) -> Arr
     """
     times = np.arange(round(duration_s * rate_hz)) / rate_hz
     if scenario.recording is not None:
-        from armsync.recording.hold import hold_on_grid
 
         data = scenario.recording.data
         return np.ascontiguousarray(hold_on_grid(data.t, data.q, times)[0])
-    from armsync.engines.simulator import simulate
 
     sim = dataclasses.replace(scenario.simulation, t_end=duration_s)
     result = simulate(dataclasses.replace(scenario, simulation=sim))

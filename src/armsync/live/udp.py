@@ -41,9 +41,11 @@ from typing import Any
 
 import numpy as np
 
+from armsync.config.files import load_scenario
 from armsync.config.scenario import Scenario
 from armsync.errors import InputError
 from armsync.fast.backend import Backend
+from armsync.live.controller import SyncController
 from armsync.live.guard import (
     Guard,
     guard_for,
@@ -69,6 +71,7 @@ from armsync.live.sender import (
 )
 from armsync.live.stats import LiveRun, format_table, summarize
 from armsync.live.wire import Inbox, Sample, decode, encode, newer
+from armsync.loop.state import initial_state, split_sizes, state_sizes
 from armsync.models.base import Array
 
 __all__ = ["Guard", "Inbox", "LiveRun", "advance", "bind_receiver", "check_port", "decode",
@@ -143,8 +146,6 @@ def run_receiver(source: socket.socket | tuple[str, int], scenario: Scenario, *,
     ends the loop (it propagates).
     """
     from armsync.engines.plants import make_plant
-    from armsync.live.controller import SyncController
-    from armsync.loop.state import initial_state, split_sizes, state_sizes
 
     rate = scenario.simulation.sample_rate_hz if rate_hz is None else rate_hz
     if not (math.isfinite(rate) and rate > 0 and math.isfinite(duration_s) and duration_s > 0):
@@ -249,8 +250,6 @@ def demo(scenario: str = "paper", *, duration_s: float = 1.0, rate_hz: float = 1
     receiver is ready. With ``key``, both sign and check (the sender reads it from a
     temporary file of mode 0600, never from its command line).
     """
-    from armsync.config.files import load_scenario
-
     sc = load_scenario(scenario)
     with bind_receiver("127.0.0.1", 0) as sock, tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "armsync.live.udp", "--role", "sender", "--port",

@@ -15,6 +15,7 @@ from armsync.config.redundancy import virtual_start
 from armsync.config.scenario import Scenario
 from armsync.linalg import put
 from armsync.models.base import ArmModel, Array, coordinate_count
+from armsync.recording.hold import gap_events, leader_arrays
 from armsync.results.result import SIGNALS, ArmName, Failure, Status
 
 #: Blocks of the continuous state ``y``, each of length ``n``, in order.
@@ -196,8 +197,6 @@ def leader_samples(sc: Scenario, grid: Array) -> tuple[Array, Array]:
 
     Empty (``(3, 0, n)``, ``(0,)``) for a simulated leader.
     """
-    from armsync.recording.hold import leader_arrays
-
     if sc.recording is None:
         return np.zeros((3, 0, sc.leader.n)), np.zeros(0, dtype=bool)
     data = sc.recording.data
@@ -209,8 +208,6 @@ def recording_events(sc: Scenario) -> dict[str, list[dict[str, object]]]:
 
     Empty (``{}``) for a simulated leader or a recording without such gaps.
     """
-    from armsync.recording.hold import gap_events
-
     if sc.recording is None:
         return {}
     data = sc.recording.data

@@ -23,6 +23,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from armsync.linalg import Array as Array  # the float-array type, defined with the algebra
+from armsync.models.coordinates import components
 
 
 @runtime_checkable
@@ -109,7 +110,6 @@ def coordinate_groups(model: ArmModel) -> list[tuple[str, slice, str]]:
         return [("position", slice(0, 2), "m"), ("orientation", slice(2, 3), "rad")]
     if coords is None or coords == "planar-xy":
         return [("position", slice(0, m), "m")]
-    from armsync.models.coordinates import components
 
     k = sum(c in ("x", "y", "z") for c in components(coords))
     groups = [("position", slice(0, k), "m")] if k else []

@@ -18,6 +18,7 @@ from armsync.report import figures
 from armsync.report.load import OutputDir, load_output_dir
 from armsync.report.page import details, esc, image, page, plot, table
 from armsync.report.sweep_figures import sweep_figures
+from armsync.results.versions import installed_versions
 
 #: Packages whose versions a report lists (those not installed are left out).
 #: Packages a report lists besides those every result records (``RECORDED_PACKAGES``).
@@ -180,7 +181,6 @@ def _stability_section(d: OutputDir) -> tuple[str, str, str] | None:
 
 
 def _versions_section(d: OutputDir) -> tuple[str, str, str]:
-    from armsync.results.versions import installed_versions
 
     made, current = d.versions, installed_versions(REPORT_PACKAGES)
     names = list(dict.fromkeys([*made, *current]))

@@ -8,7 +8,7 @@ from typing import Any, Literal
 import numpy as np
 
 from armsync.config.scenario import Scenario
-from armsync.models.base import Array
+from armsync.models.base import Array, coordinate_count
 
 Status = Literal["ok", "singular", "diverged", "interrupted"]
 ArmName = Literal["leader", "virtual", "follower"]
@@ -91,8 +91,6 @@ FOLLOWER_JOINT_SIGNALS = frozenset({"q", "dq", "tau"})
 
 def signal_width(name: str, sc: Scenario) -> int:
     """Components of signal ``name``: the leader's or follower's joints, or ``m``."""
-    from armsync.models.base import coordinate_count
-
     if name in LEADER_JOINT_SIGNALS:
         return sc.leader.n
     return sc.follower.n if name in FOLLOWER_JOINT_SIGNALS else coordinate_count(sc.leader)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import functools
 import platform
 
+from armsync._version import __version__
+
 #: Distributions whose versions a result records (those installed; read from metadata).
 RECORDED_PACKAGES = ("numpy", "scipy", "matplotlib", "numba", "pin", "example-robot-data",
                      "mujoco", "dask", "pyarrow")
@@ -14,7 +16,6 @@ RECORDED_PACKAGES = ("numpy", "scipy", "matplotlib", "numba", "pin", "example-ro
 def _installed_versions(extra: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
     from importlib.metadata import PackageNotFoundError, version
 
-    from armsync._version import __version__
 
     out = [("armsync", __version__), ("python", platform.python_version())]
     for name in (*RECORDED_PACKAGES, *extra):

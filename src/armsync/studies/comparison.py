@@ -31,6 +31,7 @@ from armsync.config.hardware import SensorSettings
 from armsync.config.link import LinkSettings
 from armsync.config.scenario import SOURCES, Scenario
 from armsync.control.estimators import bandwidth_of
+from armsync.engines.simulator import simulate
 from armsync.errors import InputError
 from armsync.results.result import Result
 from armsync.studies.finished import FinishedRuns
@@ -214,8 +215,6 @@ def comparison_row(sc: Scenario, job: CompareJob) -> dict[str, Any]:
 
     A module-level function: the process pool calls it.
     """
-    from armsync.engines.simulator import simulate
-
     source, condition, seed = job
     return row_of(simulate(variant(sc, source, condition, seed)), source, condition, seed)
 
@@ -342,8 +341,6 @@ def frontier_row(sc: Scenario, job: FrontierJob) -> dict[str, Any]:
 
     A module-level function: the process pool and Dask workers call it.
     """
-    from armsync.engines.simulator import simulate
-
     source, bandwidth, condition, seed = job
     row = row_of(simulate(variant(sc, source, condition, seed, bandwidth)), source, condition,
                  seed)

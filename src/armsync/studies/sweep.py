@@ -42,9 +42,15 @@ from typing import Any, overload
 
 import numpy as np
 
+from armsync.analysis.metrics import compute_metrics
 from armsync.atomic import register, write_text_atomic
 from armsync.config.files import ScenarioError, from_dict, resolve
+from armsync.engines.progress import count_bar
+from armsync.engines.simulator import simulate
+from armsync.outputs.run_dir import save_result
+from armsync.results.versions import installed_versions
 from armsync.studies.jobs import compile_first
+from armsync.studies.sweep_pool import pool_results
 from armsync.studies.sweep_spec import (
     Combinations,
     SweepError,
@@ -219,10 +225,6 @@ def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
 def run_point(base_raw: dict[str, Any], point: Point, keep_dir: str | None = None
               ) -> dict[str, Any]:
     """Run one point; never raises: a failure is recorded with its error text."""
-    from armsync.analysis.metrics import compute_metrics
-    from armsync.engines.simulator import simulate
-    from armsync.outputs.run_dir import save_result
-
     start = time.perf_counter()
     row: dict[str, Any] = {"point": point.index, "rep": point.rep, "seed": point.seed}
     for key, value in point.overrides.items():
@@ -311,7 +313,6 @@ def _iter_results(sweep: Sweep, todo: Iterable[Point], workers: int, scheduler: 
         for p in todo:
             yield run_point(sweep.base_raw, p, keep)
     else:
-        from armsync.studies.sweep_pool import pool_results
 
         yield from pool_results(run_point, todo, workers, sweep.base_raw, keep)
 
@@ -353,7 +354,6 @@ def run_sweep(sweep: Sweep, out: Path, *, workers: int = 1, scheduler: str | Non
     keep = str(out / "runs") if keep_results else None
     if keep:  # written by the workers: listed here, by the process that claimed out
         register(Path(keep))
-    from armsync.engines.progress import count_bar
 
     failed = 0
     t0 = time.perf_counter()
@@ -367,7 +367,6 @@ def run_sweep(sweep: Sweep, out: Path, *, workers: int = 1, scheduler: str | Non
             done(failed=failed)
     write_table(lambda: table_rows(_read_point(out / "points" / f"{p.key}.json", p)
                                    for p in sweep.points), out / "results.parquet")
-    from armsync.results.versions import installed_versions
 
     write_text_atomic(out / "versions.json", json.dumps(installed_versions(), indent=2) + "\n")
     elapsed = time.perf_counter() - t0
