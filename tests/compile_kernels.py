@@ -4,9 +4,10 @@ numba keeps compiled kernels in an on-disk cache (:mod:`armsync.fast`). Its cach
 safe across processes for one function: two processes that compile two signatures of a
 function at once can each write entry 1 of its index, and a later load runs the wrong
 machine code (a segmentation fault, seen with two xdist workers). So the controller
-process runs this module twice at once, on disjoint sets of compiled functions (``urdf``:
-the URDF loop of :mod:`armsync.fast.urdf`; ``rest``: the two-link loop and the fused pose
-step), and each worker then starts from a copy of that cache in a directory of its own.
+process runs this module in three processes at once, on disjoint sets of compiled
+functions (``urdf-sampled``: the sampled loop of :mod:`armsync.fast.urdf`; ``urdf-other``:
+its other entry points; ``rest``: the two-link loop and the fused pose step), and each
+worker then starts from a copy of that cache in a directory of its own.
 What a group misses still compiles in the worker that needs it: this is a head start,
 never a condition of any test.
 
@@ -24,6 +25,7 @@ import numpy as np
 import armsync
 from armsync.config.hardware import PlantSettings
 from armsync.live.controller import SyncController
+from armsync.loop.state import initial_state, split_state, state_sizes
 from armsync.results.result import Result
 
 
@@ -55,13 +57,23 @@ def _controllers(name: str, backend: str, sources: tuple[str, ...]) -> None:
         assert np.all(np.isfinite(tau))
 
 
-def urdf() -> None:
-    """URDF arms compiled end to end (every size pair of the built-ins): engines, controller."""
+def urdf_sampled() -> None:
+    """The sampled loop of URDF arms compiled end to end, for each size pair of the built-ins."""
     for name in ("ur5-to-ur10", "ur5-to-panda"):
         _run(_short(name, mode="sampled"))
+
+
+def urdf_other() -> None:
+    """The other URDF kernels: continuous, realistic (MuJoCo), the controller's sample."""
+    for name in ("ur5-to-ur10", "ur5-to-panda"):
         _run(_short(name, mode="continuous"))
     _run(_short("so101-to-ur5"))
-    _controllers("ur5-to-ur10", "numba", ("virtual-manipulator", "finite-difference"))
+    sc = _short("ur5-to-ur10", mode="sampled")  # no run here: urdf_sampled compiles its loop
+    q_m, _, _, _, q, dq = split_state(initial_state(sc), *state_sizes(sc))
+    for source in ("virtual-manipulator", "finite-difference"):
+        fc = dataclasses.replace(sc.follower_control, velocity_source=source)
+        ctrl = SyncController(dataclasses.replace(sc, follower_control=fc), backend="numba")
+        assert np.all(np.isfinite(ctrl.command(0.0, q_m, q, dq, None)))
 
 
 def rest() -> None:
@@ -78,7 +90,7 @@ def rest() -> None:
         _controllers(name, "fused", ("virtual-manipulator", "finite-difference"))
 
 
-GROUPS = {"urdf": urdf, "rest": rest}
+GROUPS = {"urdf-sampled": urdf_sampled, "urdf-other": urdf_other, "rest": rest}
 
 if __name__ == "__main__":
     start = time.perf_counter()
