@@ -157,3 +157,20 @@ def test_no_private_name_crosses_a_module(module: str) -> None:
                 node.value.id in aliases and _private(node.attr):
             bad.append(f"{path.name}:{node.lineno} uses {node.value.id}.{node.attr}")
     assert not bad, "\n".join(bad)
+
+
+def test_an_old_module_path_still_imports_the_moved_module_and_warns() -> None:
+    import importlib
+    import sys
+
+    for old, new in (("armsync.simulator", "armsync.engines.simulator"),
+                     ("armsync.controller", "armsync.live.controller"),
+                     ("armsync.config_leader", "armsync.config.leader")):
+        sys.modules.pop(old, None)
+        with pytest.warns(DeprecationWarning, match=f"{old} moved to {new}"):
+            module = importlib.import_module(old)
+        assert module is importlib.import_module(new)
+    from armsync.moved import MOVED
+
+    assert all(not old.startswith(f"{new}.") for old, new in MOVED.items())
+    assert all(new in {m for m in MODULES} for new in MOVED.values()), "a target is gone"
