@@ -126,8 +126,13 @@ COMPARE = ["compare", "paper", "--t-end", "6", "--seeds", "1", "--conditions", "
 
 
 def _counting_runs(monkeypatch: pytest.MonkeyPatch, stop_at: int | None) -> list[str]:
-    """The names of the full runs (t_end 6 s) simulated from now on; Ctrl-C at ``stop_at``."""
+    """The names of the full runs (t_end 6 s) simulated from now on; Ctrl-C at ``stop_at``.
+
+    Patched where the comparison's runs look it up (:mod:`armsync.studies.comparison`) and
+    at its home.
+    """
     import armsync.engines.simulator
+    import armsync.studies.comparison
 
     real = getattr(armsync.engines.simulator.simulate, "real", armsync.engines.simulator.simulate)
     ran: list[str] = []
@@ -141,6 +146,7 @@ def _counting_runs(monkeypatch: pytest.MonkeyPatch, stop_at: int | None) -> list
 
     counting.real = real  # type: ignore[attr-defined]
     monkeypatch.setattr(armsync.engines.simulator, "simulate", counting)
+    monkeypatch.setattr(armsync.studies.comparison, "simulate", counting)
     return ran
 
 
