@@ -4,14 +4,17 @@ numba keeps compiled kernels in an on-disk cache (:mod:`armsync.fast`). Its cach
 safe across processes for one function: two processes that compile two signatures of a
 function at once can each write entry 1 of its index, and a later load runs the wrong
 machine code (a segmentation fault, seen with two xdist workers). So the controller
-process runs this module in three processes at once, on disjoint sets of compiled
-functions (``urdf-sampled``: the sampled loop of :mod:`armsync.fast.urdf`; ``urdf-other``:
-its other entry points; ``rest``: the two-link loop and the fused pose step), and each
-worker then starts from a copy of that cache in a directory of its own.
+process runs this module once, every group in one process (``all``): the inner functions
+that every entry point inlines compile once per process, and three processes compiling
+disjoint groups at once (``urdf-sampled``: the sampled loop of :mod:`armsync.fast.urdf`;
+``urdf-other``: its other entry points; ``rest``: the two-link loop and the fused pose
+step) took longer in all (437 s, then 14 min of tests, against 862 s for the whole
+single-process suite). Each worker then starts from a copy of that cache in a directory
+of its own.
 What a group misses still compiles in the worker that needs it: this is a head start,
 never a condition of any test.
 
-``python -m tests.compile_kernels GROUP``.
+``python -m tests.compile_kernels GROUP`` (``all``, or one of :data:`GROUPS`).
 """
 
 from __future__ import annotations
@@ -67,7 +70,9 @@ def urdf_other() -> None:
     """The other URDF kernels: continuous, realistic (MuJoCo), the controller's sample."""
     for name in ("ur5-to-ur10", "ur5-to-panda"):
         _run(_short(name, mode="continuous"))
-    _run(_short("so101-to-ur5"))
+    _run(_short("so101-to-ur5"))  # MuJoCo, a recorded 5-joint leader
+    _run(dataclasses.replace(_short("ur5-to-ur10", mode="sampled"),  # MuJoCo, 6 joints
+                             plant=PlantSettings(backend="mujoco")))
     sc = _short("ur5-to-ur10", mode="sampled")  # no run here: urdf_sampled compiles its loop
     q_m, _, _, _, q, dq = split_state(initial_state(sc), *state_sizes(sc))
     for source in ("virtual-manipulator", "finite-difference"):
@@ -91,6 +96,15 @@ def rest() -> None:
 
 
 GROUPS = {"urdf-sampled": urdf_sampled, "urdf-other": urdf_other, "rest": rest}
+
+
+def every_group() -> None:
+    """All groups in one process: the inner functions every entry point shares compile once."""
+    for group in GROUPS.values():
+        group()
+
+
+GROUPS["all"] = every_group
 
 if __name__ == "__main__":
     start = time.perf_counter()
