@@ -4,13 +4,17 @@ numba keeps compiled kernels in an on-disk cache (:mod:`armsync.fast`). Its cach
 safe across processes for one function: two processes that compile two signatures of a
 function at once can each write entry 1 of its index, and a later load runs the wrong
 machine code (a segmentation fault, seen with two xdist workers). So the controller
-process runs this module once, every group in one process (``all``): the inner functions
-that every entry point inlines compile once per process, and three processes compiling
-disjoint groups at once (``urdf-sampled``: the sampled loop of :mod:`armsync.fast.urdf`;
-``urdf-other``: its other entry points; ``rest``: the two-link loop and the fused pose
-step) took longer in all (437 s, then 14 min of tests, against 862 s for the whole
-single-process suite). Each worker then starts from a copy of that cache in a directory
-of its own.
+process runs this module in three processes at once, on disjoint sets of compiled
+functions (``urdf-sampled``: the sampled loop of :mod:`armsync.fast.urdf`; ``urdf-other``:
+its other entry points; ``rest``: the two-link loop and the fused pose step), and each
+worker then starts from a copy of that cache in a directory of its own.
+
+Measured from fresh clones on 2 cores, cold cache: these three groups took 437 s, then the
+tests 841 s on two workers; all groups in one process (``all``) were still compiling after
+13 CPU-minutes; the plain single-process suite took 862 s in all (CI). On a cold cache the
+compiles dominate and two processes compile more than one (each compiles the inner
+functions its entry points share), so ``./dev test`` runs one process by default and
+``ARMSYNC_TEST_WORKERS=2`` opts into the workers.
 What a group misses still compiles in the worker that needs it: this is a head start,
 never a condition of any test.
 

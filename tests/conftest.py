@@ -1,9 +1,10 @@
 """Shared fixtures: the expensive closed-loop runs are made once per test session.
 
-Under pytest-xdist (``./dev test`` runs ``-n 2``) the controller process compiles the
-kernels first, in one process (:mod:`tests.compile_kernels`),
-and each worker starts from a copy of that cache in a directory of its own: numba's cache
-is not safe for two processes compiling signatures of one function at once.
+Under pytest-xdist (``ARMSYNC_TEST_WORKERS=2 ./dev test`` runs ``-n 2``) the controller
+process compiles the kernels first, three processes at once on disjoint functions
+(:mod:`tests.compile_kernels`), and each worker starts from a copy of that cache in a
+directory of its own: numba's cache is not safe for two processes compiling signatures of
+one function at once.
 """
 
 from __future__ import annotations
@@ -58,7 +59,8 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     env = {**os.environ, "NUMBA_CACHE_DIR": str(_shared_cache())}
     procs = [subprocess.Popen([sys.executable, "-m", "tests.compile_kernels", group],
                               cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                              text=True, env=env) for group in ("all",)]
+                              text=True, env=env)
+             for group in ("urdf-sampled", "urdf-other", "rest")]
     outputs = [p.communicate()[0] for p in procs]
     for p, out in zip(procs, outputs, strict=True):
         if p.returncode != 0:  # the tests that need the kernel will say why
