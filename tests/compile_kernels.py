@@ -10,7 +10,7 @@ its other entry points; ``rest``: the two-link loop and the fused pose step), an
 worker then starts from a copy of that cache in a directory of its own.
 
 Measured from fresh clones on 2 cores, cold cache: these three groups took 437 s, then the
-tests 841 s on two workers; all groups in one process (``all``) were still compiling after
+tests 841 s on two workers; all groups in one process were still compiling after
 13 CPU-minutes; the plain single-process suite took 862 s in all (CI). On a cold cache the
 compiles dominate and two processes compile more than one (each compiles the inner
 functions its entry points share), so ``./dev test`` runs one process by default and
@@ -18,7 +18,7 @@ functions its entry points share), so ``./dev test`` runs one process by default
 What a group misses still compiles in the worker that needs it: this is a head start,
 never a condition of any test.
 
-``python -m tests.compile_kernels GROUP`` (``all``, or one of :data:`GROUPS`).
+``python -m tests.compile_kernels GROUP`` (one of :data:`GROUPS`).
 """
 
 from __future__ import annotations
@@ -101,14 +101,6 @@ def rest() -> None:
 
 GROUPS = {"urdf-sampled": urdf_sampled, "urdf-other": urdf_other, "rest": rest}
 
-
-def every_group() -> None:
-    """All groups in one process: the inner functions every entry point shares compile once."""
-    for group in GROUPS.values():
-        group()
-
-
-GROUPS["all"] = every_group
 
 if __name__ == "__main__":
     start = time.perf_counter()
