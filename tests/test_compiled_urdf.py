@@ -82,10 +82,11 @@ def test_auto_compiles_urdf_pairs_and_says_why_not() -> None:
 
 @pytest.mark.slow
 def test_one_compile_serves_every_pair_of_urdf_arms_of_one_size() -> None:
-    """Arms are data (:class:`UrdfArrays`): every 6 -> 6 pair shares one compiled type.
+    """Arms are data (:class:`UrdfArrays`), records size-free: every pair shares one type.
 
     The gain records' fields are sized by the arms (``K_p`` is m x m, the null-space
-    posture n), so a 6 -> 7 pair is a second type: one compile per ``(n_m, m, n)``.
+    posture n), but their compiled type is not (:mod:`armsync.records`): a 6 -> 7 pair
+    and a 5 -> 6 pair run on the compile of the 6 -> 6 pair.
     """
     from armsync.fast import urdf
 
@@ -97,7 +98,8 @@ def test_one_compile_serves_every_pair_of_urdf_arms_of_one_size() -> None:
 
     first = run("ur5-to-ur10")
     assert run("z1-to-ur5") == first  # another 6 -> 6 pair: no compile
-    assert run("ur5-to-panda") <= first + 1  # 6 -> 7: its records have other sizes
+    assert run("ur5-to-panda") == first  # 6 -> 7: records of other sizes, the same type
+    assert run("so101-to-ur5") == first  # 5 -> 6, a mapped workspace
 
 
 @pytest.mark.slow

@@ -20,7 +20,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "armsync"
 
 #: Folders (and top-level modules) by floor, bottom up.
 FLOORS: tuple[tuple[str, ...], ...] = (
-    ("_version", "errors", "linalg", "atomic", "moved"),
+    ("_version", "errors", "linalg", "atomic", "moved", "records"),
     ("models",),
     ("recording",),
     ("config", "scenarios"),

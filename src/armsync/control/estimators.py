@@ -38,6 +38,7 @@ from numba.extending import register_jitable
 from armsync.config.scenario import SOURCES
 from armsync.errors import InputError
 from armsync.models.base import Array
+from armsync.records import new_records
 
 SourceName = Literal["virtual-manipulator", "oracle", "finite-difference", "dirty-derivative",
                      "high-gain-observer", "rodriguez-nijmeijer"]
@@ -64,7 +65,7 @@ def new_estimator(name: str, omega: float, x0: Array) -> np.ndarray:
     if name not in SOURCES or name in ("virtual-manipulator", "rodriguez-nijmeijer"):
         raise InputError(f"follower_control.velocity_source: {name!r} is not an estimator "
                          "of positions x_m (rodriguez-nijmeijer: control.rn_observer)")
-    E = np.zeros(1, estimator_dtype(x0.size))
+    E = new_records(estimator_dtype(x0.size))
     E["kind"], E["omega"], E["t_prev"] = SOURCE_CODES[name], float(omega), math.nan
     E["x_prev"], E["x_hat"] = x0, x0
     return E

@@ -19,6 +19,7 @@ from armsync.models.base import coordinate_count
 from armsync.models.mapping import map_fields
 from armsync.models.planar2 import Planar2
 from armsync.models.planar2_plant import PARAMETERS
+from armsync.records import new_records
 
 
 def follower_dtype(n: int, p: int, n_f: int | None = None) -> np.dtype:
@@ -92,7 +93,7 @@ def follower_params(sc: Scenario) -> np.ndarray:
     """
     fc, n, n_f = sc.follower_control, coordinate_count(sc.leader), sc.follower.n
     theta0, group, coulomb = dynamic_parameters(sc.controller_follower)
-    P = np.zeros(1, follower_dtype(n, theta0.size, n_f))
+    P = new_records(follower_dtype(n, theta0.size, n_f))
     P["L1"], P["L2"] = sc.virtual.L1, sc.virtual.L2
     P["K_p"], P["K_d"], P["Lambda"] = fc.K_p, fc.K_d, fc.Lambda
     P["use_F"] = fc.friction_model == "model"
@@ -119,7 +120,7 @@ def follower_params(sc: Scenario) -> np.ndarray:
 def leader_params(sc: Scenario) -> np.ndarray:
     """The leader-side record of ``sc``: tracker gains and path."""
     p, n = sc.path, coordinate_count(sc.leader)
-    P = np.zeros(1, leader_dtype(n))
+    P = new_records(leader_dtype(n))
     P["K_p"], P["K_d"] = sc.leader_control.K_p, sc.leader_control.K_d
     P["x_start"] = p.x_start
     P["unit"] = (np.asarray(p.x_end) - np.asarray(p.x_start)) / p.length
@@ -133,7 +134,7 @@ def initial_virtual_state(P: np.ndarray, q_v: np.ndarray, z: np.ndarray) -> np.n
 
     ``P`` is the follower record; the state is not started (no Euler step yet).
     """
-    S = np.zeros(1, state_dtype(len(q_v), P["theta0"].shape[-1], len(z)))
+    S = new_records(state_dtype(len(q_v), P["theta0"].shape[-1], len(z)), like=P)
     S["q_v"], S["z"] = q_v, z
     S["theta"] = P["theta0"]
     S["t_last"] = math.nan

@@ -53,6 +53,7 @@ from armsync.control.estimators import SOURCE_CODES, estimator_dtype
 from armsync.errors import InputError
 from armsync.linalg import mv, solve
 from armsync.models.base import Array, arm_dynamics
+from armsync.records import new_records
 
 NAME = "rodriguez-nijmeijer"
 RODRIGUEZ_NIJMEIJER = SOURCE_CODES[NAME]
@@ -85,7 +86,7 @@ def new_rn_observer(omega: float, q0: Array, leader_torque: str = DEFAULT_LEADER
         raise InputError(f"leader_torque: expected one of {', '.join(LEADER_TORQUES)}, "
                          f"got {leader_torque!r}")
     q0 = np.asarray(q0, dtype=float)
-    E = np.zeros(1, estimator_dtype(q0.size))
+    E = new_records(estimator_dtype(q0.size))
     E["kind"], E["omega"], E["t_prev"] = RODRIGUEZ_NIJMEIJER, float(omega), math.nan
     E["x_prev"], E["x_hat"] = q0, q0
     E["leader_torque"] = LEADER_TORQUES.index(leader_torque)

@@ -24,6 +24,7 @@ from numba.extending import register_jitable
 
 from armsync.linalg import scale, sub
 from armsync.models.base import Array
+from armsync.records import new_records
 
 #: Why safe mode was entered (``W["reason"]``): no sample for the timeout, too many
 #: consecutive missing samples, no call for the timeout, a singular follower or
@@ -57,7 +58,7 @@ def new_watchdog(n: int, max_missed: int = 2**62, n_f: int | None = None) -> np.
     ``max_missed``: consecutive missing samples allowed (``timeout x rate``); ``n``, ``n_f``
     as in :func:`watchdog_dtype`.
     """
-    W = np.zeros(1, watchdog_dtype(n, n_f))
+    W = new_records(watchdog_dtype(n, n_f))
     W["last_valid_t"] = W["safe_since"] = W["first_t"] = W["last_t"] = math.nan
     W["max_missed"] = max_missed
     return W

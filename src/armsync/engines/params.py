@@ -9,7 +9,7 @@ import numpy as np
 from armsync.config.scenario import Scenario
 from armsync.control.params import follower_params, leader_params
 from armsync.fast.backend import resolve_backend
-from armsync.fast.family import compiled_arm, compiled_module
+from armsync.fast.family import compiled_arm, compiled_module, compiled_records
 
 
 class LoopArgs(NamedTuple):
@@ -52,5 +52,5 @@ def loop_args(sc: Scenario) -> LoopArgs:
         arms = models
     # the plants are the arms of the scenario; the follower law knows its model of
     # [follower_control.model] (exact without that table); the leader's tracker knows its own
-    return LoopArgs(backend, leader_params(sc), follower_params(sc), arms[0], arms[1], arms[2],
-                    arms[3], sc)
+    PL, PF = (compiled_records(sc, P) for P in (leader_params(sc), follower_params(sc)))
+    return LoopArgs(backend, PL, PF, arms[0], arms[1], arms[2], arms[3], sc)

@@ -28,7 +28,7 @@ from armsync.engines.progress import Ticker
 from armsync.errors import Interrupted
 from armsync.fast.backend import resolve_backend
 from armsync.fast.bound import bound_entry
-from armsync.fast.family import compiled_arm, compiled_module, python_realistic
+from armsync.fast.family import compiled_arm, compiled_module, compiled_records, python_realistic
 from armsync.hardware.actuators import actuator_dtype
 from armsync.hardware.link import link_arrays, link_dtype, link_report
 from armsync.hardware.sensors import (
@@ -59,6 +59,7 @@ from armsync.loop.state import (
     state_sizes,
 )
 from armsync.models.base import Array
+from armsync.records import new_records
 from armsync.results.result import SIGNALS, Failure, row_width, signal_width
 
 __all__ = ["HARDWARE_SIGNALS", "run"]
@@ -82,24 +83,29 @@ def _records(sc: Scenario, y: Array) -> Records:
     SS["velocity"] = IDEAL if ss.velocity == "ideal" else DIFFERENCE
     SS["filter_hz"] = ss.velocity_filter_hz
     capacity = int(math.ceil(ss.delay_s * fs)) + 3  # samples in flight, with a margin
-    enc = [np.zeros(1, sensor_dtype(k)) for k in (n, n_f)]
-    drives = [np.zeros(1, actuator_dtype(k)) for k in (n, n_f)]
+    enc = [new_records(sensor_dtype(k)) for k in (n, n_f)]
+    drives = [new_records(actuator_dtype(k)) for k in (n, n_f)]
     for A, k in zip(drives, (n, n_f), strict=True):
         for name, field in (("torque_limit", "limit"), ("torque_rate_limit", "rate")):
             v = np.broadcast_to(np.asarray(getattr(sc.actuators, name), dtype=float), (k,))
             A[field] = np.where(v > 0, v, np.inf)
     x_m0 = np.asarray(sc.leader.fk(q_m0), dtype=float)
     omega = bandwidth_of(sc.virtual.L2)
-    ES = (np.zeros(1, estimator_dtype(m)) if source == "virtual-manipulator"
+    ES = (new_records(estimator_dtype(m)) if source == "virtual-manipulator"
           else new_rn_observer(omega, q_m0) if source == "rodriguez-nijmeijer"
           else new_estimator(source, omega, x_m0))
-    LS = np.zeros(1, link_dtype(n, m))
+    LS = new_records(link_dtype(n, m))
     LS["last_leader_t"], LS["x_link"] = math.nan, x_m0
-    PF = follower_params(sc)
-    return Records(PL=leader_params(sc), PF=PF, RS=RS, S=initial_virtual_state(PF, q_v0, z0),
-                   W=new_watchdog(n, n_f=n_f), ES=ES, LS=LS, SS=SS, Em=enc[0], Ef=enc[1],
-                   Bm=sensor_buffer(n, capacity), Bf=sensor_buffer(n_f, capacity),
-                   Am=drives[0], Af=drives[1])
+    PF = compiled_records(sc, follower_params(sc))
+
+    def free(*records: np.ndarray) -> list[np.ndarray]:
+        return [compiled_records(sc, r) for r in records]
+
+    PL, W, ES, LS, Em, Ef, Am, Af = free(leader_params(sc), new_watchdog(n, n_f=n_f), ES, LS,
+                                         *enc, *drives)
+    return Records(PL=PL, PF=PF, RS=RS, S=initial_virtual_state(PF, q_v0, z0), W=W, ES=ES,
+                   LS=LS, SS=SS, Em=Em, Ef=Ef, Bm=sensor_buffer(n, capacity),
+                   Bf=sensor_buffer(n_f, capacity), Am=Am, Af=Af)
 
 
 def run(sc: Scenario, signals: dict[str, Array], tick: Ticker | None = None

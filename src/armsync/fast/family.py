@@ -13,6 +13,8 @@ from __future__ import annotations
 from types import ModuleType
 from typing import Any
 
+import numpy as np
+
 from armsync.config.scenario import Scenario
 from armsync.loop.compose import NUMPY_LOOP, Loop, make_loop
 from armsync.loop.realistic import Realistic, make_realistic
@@ -23,6 +25,7 @@ from armsync.models.base import (
     arm_singularity,
 )
 from armsync.models.planar2 import Planar2
+from armsync.records import size_free
 
 
 def compiled_module(sc: Scenario) -> ModuleType:
@@ -39,10 +42,22 @@ def compiled_module(sc: Scenario) -> ModuleType:
 def compiled_arm(model: Any, sc: Scenario) -> Any:
     """``model`` as the compiled loop takes it: coefficients, or :class:`UrdfArrays`."""
     if isinstance(model, Planar2):
-        return model.coeffs
+        # writable: numba types a read-only array apart, and every kernel would compile again
+        # for a model whose coefficients arrive read-only (seen in the comparison's runs)
+        return np.require(model.coeffs, dtype=float, requirements=["C", "W"])
     from armsync.models.urdf_terms import urdf_arrays
 
     return urdf_arrays(model, sc.simulation.singular_threshold)
+
+
+def compiled_records(sc: Scenario, records: np.ndarray) -> np.ndarray:
+    """A one-element record array as the compiled loop of the arms of ``sc`` reads it.
+
+    URDF arms: size-free (:func:`armsync.records.size_free`, a view), so one compile of
+    each kernel serves every pair of arm sizes. Two-link arms: as it is (the sized record,
+    whose static shapes the closed-form terms unroll).
+    """
+    return records if isinstance(sc.follower, Planar2) else size_free(records)
 
 
 def python_loop(backend: str) -> Loop:

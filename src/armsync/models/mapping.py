@@ -27,6 +27,7 @@ from numba.extending import overload, register_jitable
 
 from armsync.linalg import add, mv
 from armsync.models.base import Array
+from armsync.records import new_records
 
 
 def map_fields(n: int) -> list[tuple[Any, ...]]:
@@ -36,7 +37,7 @@ def map_fields(n: int) -> list[tuple[Any, ...]]:
 
 def map_record(A: Array, o: Array, on: bool) -> np.ndarray:
     """A one-element record with the fields of :func:`map_fields`."""
-    P = np.zeros(1, np.dtype(map_fields(len(o))))
+    P = new_records(np.dtype(map_fields(len(o))))
     P["map_on"], P["map_A"], P["map_o"] = on, A, o
     return P
 
