@@ -5,9 +5,10 @@ the laws of :mod:`armsync.control` with the term functions of
 :mod:`armsync.models.urdf_terms` (the rigid-body algorithms of :mod:`armsync.models.chain`
 on the arm's own Pinocchio data, equal to Pinocchio's calls to 1e-12), and this module
 compiles the result, as :mod:`armsync.fast.planar2` does for two-link arms, with the same
-entry points and arguments. The arms are :class:`~armsync.models.urdf_terms.UrdfArrays`:
-every URDF arm of a size has the same compiled type, so one compile serves every pair of
-arms of those sizes. Not the adaptive law: its compiled regressor
+entry points and arguments. The arms are :class:`~armsync.models.urdf_terms.UrdfArrays`
+and the records size-free (:func:`armsync.fast.family.compiled_records`): every pair of
+URDF arms, of any sizes, has the same compiled types, so one compile serves them all. Not
+the adaptive law: its compiled regressor
 (:func:`armsync.models.chain_regressor.slotine_li_regressor`, Pinocchio's to 1e-12) made
 the cold compile ten times longer (below).
 """

@@ -62,7 +62,7 @@ from armsync.errors import InputError
 from armsync.fast import pose
 from armsync.fast.backend import Backend, resolve_backend
 from armsync.fast.bound import bound_entry
-from armsync.fast.family import compiled_arm, compiled_module, compiled_records
+from armsync.fast.family import compiled_arm, compiled_module
 from armsync.loop.state import initial_state, split_sizes, state_sizes
 from armsync.models.base import (
     Array,
@@ -171,8 +171,10 @@ class SyncController:
         #: joints of the leader and of the follower, operational coordinates (n != m: issue 15)
         self.n_m, self.m, self.n = (scenario.leader.n, coordinate_count(scenario.leader),
                                     scenario.follower.n)
-        #: the named record the laws read (size-free for URDF arms: compiled_records)
-        self.params = compiled_records(scenario, follower_params(scenario))
+        # the named record the laws read: sized, not size-free (compiled_records), as the
+        # state records below: ur5-to-ur10's step took 43 us size-free against 26-38 us
+        # sized (both on a loaded machine: the static shapes, and numba's own unboxing)
+        self.params = follower_params(scenario)
         self._threshold = scenario.simulation.singular_threshold
         # the state records and the diagnostics are views of one buffer, so that a refused
         # call is undone by one copy (:meth:`_undo`)
@@ -187,16 +189,14 @@ class SyncController:
         sizes = [-(-a.nbytes // 8) * 8 for a in records]
         self._blob = np.zeros(sum(sizes) + len(DIAGNOSTICS) * self.n * 8, np.uint8)
         self._saved = self._blob.copy()
-        # the record the step advances, and the watchdog's
-        self.state = compiled_records(scenario, self._blob[:S.nbytes].view(S.dtype))
-        self.watch = compiled_records(scenario,
-                                      self._blob[sizes[0]:sizes[0] + W.nbytes].view(W.dtype))
+        self.state = self._blob[:S.nbytes].view(S.dtype)  # the record the step advances
+        self.watch = self._blob[sizes[0]:sizes[0] + W.nbytes].view(W.dtype)
         self._last_t = self.watch["last_t"]  # a float view of the field: cheap to read
         #: an estimator source's record (``None`` for the virtual manipulator)
         self.estimator: np.ndarray | None = None
         if not self._virtual:
             E, at = records[2], sizes[0] + sizes[1]
-            self.estimator = compiled_records(scenario, self._blob[at:at + E.nbytes].view(E.dtype))
+            self.estimator = self._blob[at:at + E.nbytes].view(E.dtype)
         #: the record the step advances: the virtual manipulator's, or the estimator's
         self._record = self.state if self.estimator is None else self.estimator
         self._D = self._blob[sum(sizes):].view(np.float64).reshape(len(DIAGNOSTICS), self.n)
