@@ -9,12 +9,13 @@ functions (``urdf-sampled``: the sampled loop of :mod:`armsync.fast.urdf`; ``urd
 its other entry points; ``rest``: the two-link loop and the fused pose step), and each
 worker then starts from a copy of that cache in a directory of its own.
 
-Measured from fresh clones on 2 cores, cold cache: these three groups took 437 s, then the
-tests 841 s on two workers; all groups in one process were still compiling after
-13 CPU-minutes; the plain single-process suite took 862 s in all (CI). On a cold cache the
-compiles dominate and two processes compile more than one (each compiles the inner
-functions its entry points share), so ``./dev test`` runs one process by default and
-``ARMSYNC_TEST_WORKERS=2`` opts into the workers.
+Measured from fresh clones on 2 cores, cold cache, at a714565 (the URDF loops' records
+size-free, the groups before the ones below): these groups took 308 s, then 1301 tests
+468 s on two workers, 14 min 4 s for ``./dev test`` in all, against 18 min 18 s for one
+process (d3573b0). Before the size-free records the workers lost (437 s, then 841 s):
+every pair of arm sizes compiled every kernel again, in each worker. So ``./dev test``
+runs two workers where the machine has two cores (``ARMSYNC_TEST_WORKERS=1``: one
+process).
 What a group misses still compiles in the worker that needs it: this is a head start,
 never a condition of any test.
 
@@ -65,24 +66,31 @@ def _controllers(name: str, backend: str, sources: tuple[str, ...]) -> None:
 
 
 def urdf_sampled() -> None:
-    """The sampled loop of URDF arms compiled end to end, for each size pair of the built-ins."""
-    for name in ("ur5-to-ur10", "ur5-to-panda"):
-        _run(_short(name, mode="sampled"))
+    """The sampled, recorded and continuous loops of URDF arms (one signature each).
+
+    Their records are size-free (:mod:`armsync.records`): one pair compiles them for all.
+    """
+    _run(_short("ur5-to-ur10", mode="sampled"))
+    _run(_short("so101-to-ur5", mode="sampled"))  # a recorded leader: the recorded loop
+    _run(_short("ur5-to-ur10", mode="continuous"))
 
 
 def urdf_other() -> None:
-    """The other URDF kernels: continuous, realistic (MuJoCo), the controller's sample."""
-    for name in ("ur5-to-ur10", "ur5-to-panda"):
-        _run(_short(name, mode="continuous"))
+    """The realistic loop of URDF arms in MuJoCo, and the controller of each pair of sizes.
+
+    The embeddable controller keeps sized records (its step is faster so): one compile of
+    its sample per pair of arm sizes (6 -> 6, 6 -> 7, 5 -> 6).
+    """
     _run(_short("so101-to-ur5"))  # MuJoCo, a recorded 5-joint leader
     _run(dataclasses.replace(_short("ur5-to-ur10", mode="sampled"),  # MuJoCo, 6 joints
                              plant=PlantSettings(backend="mujoco")))
-    sc = _short("ur5-to-ur10", mode="sampled")  # no run here: urdf_sampled compiles its loop
-    q_m, _, _, _, q, dq = split_state(initial_state(sc), *state_sizes(sc))
-    for source in ("virtual-manipulator", "finite-difference"):
-        fc = dataclasses.replace(sc.follower_control, velocity_source=source)
-        ctrl = SyncController(dataclasses.replace(sc, follower_control=fc), backend="numba")
-        assert np.all(np.isfinite(ctrl.command(0.0, q_m, q, dq, None)))
+    for name in ("ur5-to-ur10", "ur5-to-panda", "so101-to-ur5"):
+        sc = _short(name, mode="sampled")  # no run here: urdf_sampled compiles the loops
+        q_m, _, _, _, q, dq = split_state(initial_state(sc), *state_sizes(sc))
+        for source in ("virtual-manipulator", "finite-difference"):
+            fc = dataclasses.replace(sc.follower_control, velocity_source=source)
+            ctrl = SyncController(dataclasses.replace(sc, follower_control=fc), backend="numba")
+            assert np.all(np.isfinite(ctrl.command(0.0, q_m, q, dq, None)))
 
 
 def rest() -> None:
@@ -95,7 +103,7 @@ def rest() -> None:
     _run(dataclasses.replace(realistic, plant=PlantSettings()))
     _run(_short("paper-mujoco"))
     _controllers("paper", "numba", ("virtual-manipulator", "finite-difference"))
-    for name in ("ur5-to-ur10", "so101-to-ur5"):
+    for name in ("ur5-to-ur10", "so101-to-ur5", "ur5-to-panda"):
         _controllers(name, "fused", ("virtual-manipulator", "finite-difference"))
 
 

@@ -1,6 +1,6 @@
 """Shared fixtures: the expensive closed-loop runs are made once per test session.
 
-Under pytest-xdist (``ARMSYNC_TEST_WORKERS=2 ./dev test`` runs ``-n 2``) the controller
+Under pytest-xdist (``./dev test`` without arguments runs ``-n 2`` on two cores) the controller
 process compiles the kernels first, three processes at once on disjoint functions
 (:mod:`tests.compile_kernels`), and each worker starts from a copy of that cache in a
 directory of its own: numba's cache is not safe for two processes compiling signatures of
