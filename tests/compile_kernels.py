@@ -10,12 +10,14 @@ its other entry points; ``rest``: the two-link loop and the fused pose step), an
 worker then starts from a copy of that cache in a directory of its own.
 
 Measured from fresh clones on 2 cores, cold cache, at a714565 (the URDF loops' records
-size-free, the groups before the ones below): these groups took 308 s, then 1301 tests
-468 s on two workers, 14 min 4 s for ``./dev test`` in all, against 18 min 18 s for one
-process (d3573b0). Before the size-free records the workers lost (437 s, then 841 s):
-every pair of arm sizes compiled every kernel again, in each worker. So ``./dev test``
-runs two workers where the machine has two cores (``ARMSYNC_TEST_WORKERS=1``: one
-process).
+size-free): these groups took 308 s, then 1301 tests 468 s on two workers, 14 min 4 s for
+``./dev test`` in all, against 18 min 18 s for one process (d3573b0). Groups that also
+compiled the recorded and continuous URDF loops and each pair's controller (13bb212) took
+474 s and saved 41 s of the tests: 16 min 19 s in all. A kernel few tests need is cheaper
+compiled in the worker that runs them, beside the other worker's tests. Before the
+size-free records the workers lost (437 s, then 841 s): every pair of arm sizes compiled
+every kernel again, in each worker. So ``./dev test`` runs two workers where the machine
+has two cores (``ARMSYNC_TEST_WORKERS=1``: one process).
 What a group misses still compiles in the worker that needs it: this is a head start,
 never a condition of any test.
 
@@ -66,31 +68,24 @@ def _controllers(name: str, backend: str, sources: tuple[str, ...]) -> None:
 
 
 def urdf_sampled() -> None:
-    """The sampled, recorded and continuous loops of URDF arms (one signature each).
-
-    Their records are size-free (:mod:`armsync.records`): one pair compiles them for all.
-    """
-    _run(_short("ur5-to-ur10", mode="sampled"))
-    _run(_short("so101-to-ur5", mode="sampled"))  # a recorded leader: the recorded loop
-    _run(_short("ur5-to-ur10", mode="continuous"))
+    """The sampled loop of URDF arms compiled end to end, for each size pair of the built-ins."""
+    for name in ("ur5-to-ur10", "ur5-to-panda"):
+        _run(_short(name, mode="sampled"))
 
 
 def urdf_other() -> None:
-    """The realistic loop of URDF arms in MuJoCo, and the controller of each pair of sizes.
-
-    The embeddable controller keeps sized records (its step is faster so): one compile of
-    its sample per pair of arm sizes (6 -> 6, 6 -> 7, 5 -> 6).
-    """
+    """The other URDF kernels: continuous, realistic (MuJoCo), the controller's sample."""
+    for name in ("ur5-to-ur10", "ur5-to-panda"):
+        _run(_short(name, mode="continuous"))
     _run(_short("so101-to-ur5"))  # MuJoCo, a recorded 5-joint leader
     _run(dataclasses.replace(_short("ur5-to-ur10", mode="sampled"),  # MuJoCo, 6 joints
                              plant=PlantSettings(backend="mujoco")))
-    for name in ("ur5-to-ur10", "ur5-to-panda", "so101-to-ur5"):
-        sc = _short(name, mode="sampled")  # no run here: urdf_sampled compiles the loops
-        q_m, _, _, _, q, dq = split_state(initial_state(sc), *state_sizes(sc))
-        for source in ("virtual-manipulator", "finite-difference"):
-            fc = dataclasses.replace(sc.follower_control, velocity_source=source)
-            ctrl = SyncController(dataclasses.replace(sc, follower_control=fc), backend="numba")
-            assert np.all(np.isfinite(ctrl.command(0.0, q_m, q, dq, None)))
+    sc = _short("ur5-to-ur10", mode="sampled")  # no run here: urdf_sampled compiles its loop
+    q_m, _, _, _, q, dq = split_state(initial_state(sc), *state_sizes(sc))
+    for source in ("virtual-manipulator", "finite-difference"):
+        fc = dataclasses.replace(sc.follower_control, velocity_source=source)
+        ctrl = SyncController(dataclasses.replace(sc, follower_control=fc), backend="numba")
+        assert np.all(np.isfinite(ctrl.command(0.0, q_m, q, dq, None)))
 
 
 def rest() -> None:
@@ -103,7 +98,7 @@ def rest() -> None:
     _run(dataclasses.replace(realistic, plant=PlantSettings()))
     _run(_short("paper-mujoco"))
     _controllers("paper", "numba", ("virtual-manipulator", "finite-difference"))
-    for name in ("ur5-to-ur10", "so101-to-ur5", "ur5-to-panda"):
+    for name in ("ur5-to-ur10", "so101-to-ur5"):
         _controllers(name, "fused", ("virtual-manipulator", "finite-difference"))
 
 
