@@ -8,7 +8,7 @@ import numba
 import numpy as np
 import pytest
 
-from armsync.records import Records, aligned, new_records, size_free
+from armsync.records import SizeFreeRecords, aligned, new_records, size_free
 
 
 def _dtype(n: int) -> np.dtype:
@@ -28,7 +28,7 @@ def _step(R, e):  # noqa: ANN001, ANN202
     return y
 
 
-def _fresh(n: int) -> Records:
+def _fresh(n: int) -> SizeFreeRecords:
     R = size_free(new_records(_dtype(n)))
     R["K"] = np.arange(n * n, dtype=float).reshape(n, n)
     R["on"], R["count"], R["x"], R["t"] = True, 3, 2.0, 1.0
@@ -54,7 +54,7 @@ def test_one_compile_serves_every_size() -> None:
     for n in (2, 3, 7):
         kernel(_fresh(n), np.ones(n))
     assert len(kernel.signatures) == 1
-    # a plain record array of a dtype seen as a Records reads the same (numba's type cache
+    # a plain record array of a dtype seen as a SizeFreeRecords reads the same (numba's type cache
     # is keyed on the dtype: it may take either type)
     plain = new_records(_dtype(3))
     plain["K"], plain["on"] = np.eye(3), True
@@ -66,14 +66,14 @@ def test_a_pickled_record_is_a_copy_that_still_compiles() -> None:
     R = _fresh(3)
     R.numba_parts()  # the cached views must not travel
     Q = pickle.loads(pickle.dumps(R))
-    assert isinstance(Q, Records) and Q.dtype == R.dtype
+    assert isinstance(Q, SizeFreeRecords) and Q.dtype == R.dtype
     _step(Q, np.ones(3))
     assert Q["count"][0] == 4 and R["count"][0] == 3  # Q's own memory
 
 
 def test_a_record_like_a_size_free_one_is_size_free() -> None:
-    assert isinstance(new_records(_dtype(2), like=_fresh(2)), Records)
-    assert not isinstance(new_records(_dtype(2), like=np.zeros(1, _dtype(2))), Records)
+    assert isinstance(new_records(_dtype(2), like=_fresh(2)), SizeFreeRecords)
+    assert not isinstance(new_records(_dtype(2), like=np.zeros(1, _dtype(2))), SizeFreeRecords)
 
 
 def test_records_compiled_code_cannot_read_are_refused_by_name() -> None:

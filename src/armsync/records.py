@@ -5,9 +5,9 @@ arrays (:mod:`armsync.control.params`). numba types such a record by its dtype, 
 dtype holds the shape of every field: a 6 x 6 ``K_p`` and a 7 x 7 one are two types, so
 every kernel compiled again for every pair of arm sizes (100 to 180 s each for the URDF
 kernels, most of the test suite's time). :func:`new_records` makes the one-element arrays,
-aligned; :func:`size_free` views one as a :class:`Records` (an ``ndarray`` subclass: numpy
+aligned; :func:`size_free` views one as a :class:`SizeFreeRecords` (an ``ndarray`` subclass: numpy
 and every Python caller see a plain structured array), which numba types as
-:class:`RecordsType`: the field names and kinds only, with the offsets and shapes read at
+:class:`SizeFreeType`: the field names and kinds only, with the offsets and shapes read at
 run time from a header. One compile then serves every size. The URDF arms' loops take
 their records so (:func:`armsync.fast.family.compiled_records`); the two-link arms' keep
 the sized records, whose static 2 x 2 shapes their closed-form terms unroll.
@@ -38,7 +38,8 @@ from numba.extending import (
 )
 from numba.np.arrayobj import populate_array
 
-__all__ = ["Records", "RecordsType", "aligned", "new_records", "new_records_from", "size_free"]
+__all__ = ["SizeFreeRecords", "SizeFreeType", "aligned", "new_records", "new_records_from",
+           "size_free"]
 
 #: Field kinds: a float, an int or a bool scalar, a float vector, a float matrix.
 _F8, _I8, _B1, _VEC, _MAT = "f8", "i8", "b1", "vec", "mat"
@@ -94,12 +95,12 @@ def _header(dtype: np.dtype) -> np.ndarray:
     return head
 
 
-class Records(np.ndarray):
-    """A one-element structured array whose compiled type is :class:`RecordsType`."""
+class SizeFreeRecords(np.ndarray):
+    """A one-element structured array whose compiled type is :class:`SizeFreeType`."""
 
     #: numba's dispatcher types an ndarray subclass as a plain ndarray, by a cache keyed on
     #: the dtype, unless the class says so: then it asks :func:`_typeof_records`. Without
-    #: it a plain record array of a dtype seen before would be taken for a Records.
+    #: it a plain record array of a dtype seen before would be taken for a SizeFreeRecords.
     __numba_no_subtype_ndarray__ = True
 
     def numba_parts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -116,27 +117,27 @@ class Records(np.ndarray):
 def parts_of(records: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """What compiled code reads of a one-element aligned record array (see :func:`size_free`).
 
-    Also for a plain ndarray: numba's dispatcher may type one as :class:`RecordsType` when
-    a :class:`Records` of the same dtype was seen first (its type cache is keyed on the
+    Also for a plain ndarray: numba's dispatcher may type one as :class:`SizeFreeType` when
+    a :class:`SizeFreeRecords` of the same dtype was seen first (its type cache is keyed on the
     dtype); the same memory then reads the same.
     """
-    if isinstance(records, Records) and "_parts" in records.__dict__:
+    if isinstance(records, SizeFreeRecords) and "_parts" in records.__dict__:
         return records.__dict__["_parts"]
     raw = records.view(np.ndarray)
     return raw.view(np.float64), raw.view(np.int64), raw.view(np.uint8), _header(raw.dtype)
 
 
 def new_records(dtype: np.dtype, like: np.ndarray | None = None) -> np.ndarray:
-    """A zeroed one-element record array of ``dtype``, aligned; a :class:`Records` if ``like`` is.
+    """A zeroed one-element record array of ``dtype``, aligned (size-free if ``like`` is).
 
     Aligned, so that :func:`size_free` can make it size-free for compiled code at no cost.
     """
     out = np.zeros(1, aligned(dtype))
-    return size_free(out) if isinstance(like, Records) else out
+    return size_free(out) if isinstance(like, SizeFreeRecords) else out
 
 
-def size_free(records: np.ndarray) -> Records:
-    """``records`` (a one-element aligned record array) as a :class:`Records`: a view."""
+def size_free(records: np.ndarray) -> SizeFreeRecords:
+    """``records`` (a one-element aligned record array) as a :class:`SizeFreeRecords`: a view."""
     dt = records.dtype
     if dt.names is None or records.shape != (1,) or not dt.isalignedstruct:
         raise ValueError(f"size_free: expected a one-element aligned record array, got {dt} "
@@ -144,24 +145,24 @@ def size_free(records: np.ndarray) -> Records:
     _layout(dt)  # a ValueError now for a field compiled code cannot read
     if dt.itemsize % 8:
         raise ValueError(f"size_free: an itemsize of {dt.itemsize} bytes is not a multiple of 8")
-    return records if isinstance(records, Records) else records.view(Records)
+    return records if isinstance(records, SizeFreeRecords) else records.view(SizeFreeRecords)
 
 
-def new_records_from(values: np.ndarray) -> Records:
-    """A :class:`Records` holding a copy of the one-element structured array ``values``."""
+def new_records_from(values: np.ndarray) -> SizeFreeRecords:
+    """A :class:`SizeFreeRecords` holding a copy of the one-element structured array ``values``."""
     out = size_free(new_records(values.dtype))
     for name, _, _ in _fields(values.dtype):
         out[name] = values[name]
     return out
 
 
-class RecordsType(types.Type):
-    """The compiled type of a :class:`Records`: field names and kinds, no sizes."""
+class SizeFreeType(types.Type):
+    """The compiled type of a :class:`SizeFreeRecords`: field names and kinds, no sizes."""
 
     def __init__(self, layout: tuple[tuple[str, str], ...]) -> None:
         self.layout = layout
         self.slots = {name: (k, kind) for k, (name, kind) in enumerate(layout)}
-        super().__init__(name=f"Records({', '.join(f'{n}:{k}' for n, k in layout)})")
+        super().__init__(name=f"SizeFreeRecords({', '.join(f'{n}:{k}' for n, k in layout)})")
 
 
 _F_ARR = types.Array(types.float64, 1, "C")
@@ -170,7 +171,7 @@ _U_ARR = types.Array(types.uint8, 1, "C")
 _HEAD = types.Array(types.int64, 2, "C", readonly=True)
 
 
-@register_model(RecordsType)
+@register_model(SizeFreeType)
 class _RecordsModel(models.StructModel):
     def __init__(self, dmm: Any, fe_type: Any) -> None:
         super().__init__(dmm, fe_type, [("f", _F_ARR), ("i", _I_ARR), ("u", _U_ARR),
@@ -178,29 +179,29 @@ class _RecordsModel(models.StructModel):
 
 
 for _member in ("f", "i", "u", "head"):
-    make_attribute_wrapper(RecordsType, _member, _member)
+    make_attribute_wrapper(SizeFreeType, _member, _member)
 
 
 _FALLBACK = typeof_impl.dispatch(np.ndarray)
-_TYPES: dict[np.dtype, RecordsType] = {}
+_TYPES: dict[np.dtype, SizeFreeType] = {}
 
 
-@typeof_impl.register(Records)
+@typeof_impl.register(SizeFreeRecords)
 def _typeof_records(val: Any, c: Any) -> Any:
     if val.dtype.names is None or val.shape != (1,):  # a field's view, or a slice
         return _FALLBACK(val, c)
     typ = _TYPES.get(val.dtype)
     if typ is None:
-        typ = _TYPES[val.dtype] = RecordsType(_layout(val.dtype))
+        typ = _TYPES[val.dtype] = SizeFreeType(_layout(val.dtype))
     return typ
 
 
 def _parts_of_records(records: np.ndarray) -> tuple[np.ndarray, ...]:
-    """The unboxing's call: the cached parts of a Records, the fresh ones of another array."""
-    return records.numba_parts() if isinstance(records, Records) else parts_of(records)
+    """The unboxing's call: a SizeFreeRecords' cached parts, or another array's, fresh."""
+    return records.numba_parts() if isinstance(records, SizeFreeRecords) else parts_of(records)
 
 
-@unbox(RecordsType)
+@unbox(SizeFreeType)
 def _unbox_records(typ: Any, obj: Any, c: Any) -> NativeValue:
     fn = c.pyapi.unserialize(c.pyapi.serialize_object(_parts_of_records))
     parts = c.pyapi.call_function_objargs(fn, [obj])
@@ -241,7 +242,7 @@ def _matrix(typingctx: Any, flat: Any, rows: Any, cols: Any) -> Any:
 
 @overload(operator.getitem)
 def _getitem(R, key):  # noqa: ANN001, ANN202 (numba compares these names to the impls')
-    if not isinstance(R, RecordsType):
+    if not isinstance(R, SizeFreeType):
         return None
     if isinstance(key, types.Integer):  # R[0]: the one record is the array itself
         return lambda R, key: R
@@ -268,7 +269,7 @@ def _getitem(R, key):  # noqa: ANN001, ANN202 (numba compares these names to the
 
 @overload(operator.setitem)
 def _setitem(R, key, value):  # noqa: ANN001, ANN202 (as _getitem)
-    if not isinstance(R, RecordsType) or not isinstance(key, types.StringLiteral):
+    if not isinstance(R, SizeFreeType) or not isinstance(key, types.StringLiteral):
         return None
     slot, kind = R.slots[key.literal_value]
     if kind == _F8:
