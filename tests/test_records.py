@@ -25,6 +25,7 @@ def _step(R, e):  # noqa: ANN001, ANN202
     P["on"] = not P["on"]
     P["x"] = y  # a vector field set as a whole
     P["K"][0, 0] = -1.0  # a matrix field is a view: the write lands
+    P["K"] = P["K"] * 1.0  # and set as a whole
     return y
 
 

@@ -14,7 +14,8 @@ the sized records, whose static 2 x 2 shapes their closed-form terms unroll.
 
 Inside compiled code ``R[0]`` is ``R`` itself (one element), and ``R["name"]`` is
 the field: a float, an int or a bool for a scalar, a C-contiguous view for a vector or a
-matrix (writes land in the array); ``R["name"] = value`` sets a scalar field.
+matrix (writes land in the array); ``R["name"] = value`` sets a field (a vector or a
+matrix is copied in).
 """
 
 from __future__ import annotations
@@ -289,4 +290,8 @@ def _setitem(R, key, value):  # noqa: ANN001, ANN202 (as _getitem)
             o = R.head[slot, 0]
             R.f[o:o + R.head[slot, 1]] = value
         return set_vec
-    return None
+
+    def set_mat(R, key, value):  # noqa: ANN001, ANN202
+        o, rows, cols = R.head[slot, 0], R.head[slot, 1], R.head[slot, 2]
+        _matrix(R.f[o:o + rows * cols], rows, cols)[:, :] = value  # type: ignore[call-arg]
+    return set_mat
