@@ -8,7 +8,7 @@ import numba
 import numpy as np
 import pytest
 
-from armsync.records import SizeFreeRecords, aligned, new_records, size_free
+from armsync.records import SizeFreeRecords, aligned, new_records, parts_of, size_free
 
 
 def _dtype(n: int) -> np.dtype:
@@ -65,7 +65,7 @@ def test_one_compile_serves_every_size() -> None:
 
 def test_a_pickled_record_is_a_copy_that_still_compiles() -> None:
     R = _fresh(3)
-    R.numba_parts()  # the cached views must not travel
+    parts_of(R)  # the cached views must not travel
     Q = pickle.loads(pickle.dumps(R))
     assert isinstance(Q, SizeFreeRecords) and Q.dtype == R.dtype
     _step(Q, np.ones(3))

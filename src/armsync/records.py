@@ -33,6 +33,7 @@ from numba.extending import (
     make_attribute_wrapper,
     models,
     overload,
+    register_jitable,
     register_model,
     typeof_impl,
     unbox,
@@ -104,28 +105,25 @@ class SizeFreeRecords(np.ndarray):
     #: it a plain record array of a dtype seen before would be taken for a SizeFreeRecords.
     __numba_no_subtype_ndarray__ = True
 
-    def numba_parts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(as float64, as int64, as bytes, header)``: views of the same memory."""
-        parts = self.__dict__.get("_parts")
-        if parts is None:
-            parts = self.__dict__["_parts"] = parts_of(self)
-        return parts
-
     def __reduce__(self) -> Any:  # a plain copy of the data; the views are made again
         return (new_records_from, (self.view(np.ndarray).copy(),))
 
 
 def parts_of(records: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """What compiled code reads of a one-element aligned record array (see :func:`size_free`).
+    """``(as float64, as int64, as bytes, header)`` of a one-element aligned record array.
 
-    Also for a plain ndarray: numba's dispatcher may type one as :class:`SizeFreeType` when
-    a :class:`SizeFreeRecords` of the same dtype was seen first (its type cache is keyed on the
-    dtype); the same memory then reads the same.
+    What compiled code reads: views of the same memory, kept on a :class:`SizeFreeRecords`
+    (made once). Also for a plain ndarray: numba's dispatcher may type one as
+    :class:`SizeFreeType` when a :class:`SizeFreeRecords` of the same dtype was seen first
+    (its type cache is keyed on the dtype); the same memory then reads the same.
     """
-    if isinstance(records, SizeFreeRecords) and "_parts" in records.__dict__:
-        return records.__dict__["_parts"]
-    raw = records.view(np.ndarray)
-    return raw.view(np.float64), raw.view(np.int64), raw.view(np.uint8), _header(raw.dtype)
+    cache = records.__dict__ if isinstance(records, SizeFreeRecords) else {}
+    parts = cache.get("_parts")
+    if parts is None:
+        raw = records.view(np.ndarray)
+        parts = cache["_parts"] = (raw.view(np.float64), raw.view(np.int64), raw.view(np.uint8),
+                                   _header(raw.dtype))
+    return parts
 
 
 def new_records(dtype: np.dtype, like: np.ndarray | None = None) -> np.ndarray:
@@ -197,14 +195,9 @@ def _typeof_records(val: Any, c: Any) -> Any:
     return typ
 
 
-def _parts_of_records(records: np.ndarray) -> tuple[np.ndarray, ...]:
-    """The unboxing's call: a SizeFreeRecords' cached parts, or another array's, fresh."""
-    return records.numba_parts() if isinstance(records, SizeFreeRecords) else parts_of(records)
-
-
 @unbox(SizeFreeType)
 def _unbox_records(typ: Any, obj: Any, c: Any) -> NativeValue:
-    fn = c.pyapi.unserialize(c.pyapi.serialize_object(_parts_of_records))
+    fn = c.pyapi.unserialize(c.pyapi.serialize_object(parts_of))
     parts = c.pyapi.call_function_objargs(fn, [obj])
     rec = cgutils.create_struct_proxy(typ)(c.context, c.builder)
     failed = cgutils.alloca_once_value(c.builder, cgutils.false_bit)
@@ -241,6 +234,20 @@ def _matrix(typingctx: Any, flat: Any, rows: Any, cols: Any) -> Any:
     return ret(flat, rows, cols), codegen
 
 
+@register_jitable
+def _vector(R, slot):  # noqa: ANN001, ANN202
+    """The vector field in row ``slot`` of the header: a view."""
+    o = R.head[slot, 0]
+    return R.f[o:o + R.head[slot, 1]]
+
+
+@register_jitable
+def _matrix_field(R, slot):  # noqa: ANN001, ANN202
+    """The matrix field in row ``slot`` of the header: a view."""
+    o, rows, cols = R.head[slot, 0], R.head[slot, 1], R.head[slot, 2]
+    return _matrix(R.f[o:o + rows * cols], rows, cols)  # type: ignore[call-arg]
+
+
 @overload(operator.getitem)
 def _getitem(R, key):  # noqa: ANN001, ANN202 (numba compares these names to the impls')
     if not isinstance(R, SizeFreeType):
@@ -257,15 +264,8 @@ def _getitem(R, key):  # noqa: ANN001, ANN202 (numba compares these names to the
     if kind == _B1:
         return lambda R, key: R.u[R.head[slot, 0]] != 0
     if kind == _VEC:
-        def vec(R, key):  # noqa: ANN001, ANN202
-            o = R.head[slot, 0]
-            return R.f[o:o + R.head[slot, 1]]
-        return vec
-
-    def mat(R, key):  # noqa: ANN001, ANN202
-        o, rows, cols = R.head[slot, 0], R.head[slot, 1], R.head[slot, 2]
-        return _matrix(R.f[o:o + rows * cols], rows, cols)  # type: ignore[call-arg]
-    return mat
+        return lambda R, key: _vector(R, slot)
+    return lambda R, key: _matrix_field(R, slot)
 
 
 @overload(operator.setitem)
@@ -287,11 +287,9 @@ def _setitem(R, key, value):  # noqa: ANN001, ANN202 (as _getitem)
         return set_b1
     if kind == _VEC:
         def set_vec(R, key, value):  # noqa: ANN001, ANN202
-            o = R.head[slot, 0]
-            R.f[o:o + R.head[slot, 1]] = value
+            _vector(R, slot)[:] = value
         return set_vec
 
     def set_mat(R, key, value):  # noqa: ANN001, ANN202
-        o, rows, cols = R.head[slot, 0], R.head[slot, 1], R.head[slot, 2]
-        _matrix(R.f[o:o + rows * cols], rows, cols)[:, :] = value  # type: ignore[call-arg]
+        _matrix_field(R, slot)[:, :] = value
     return set_mat

@@ -96,13 +96,9 @@ def _records(sc: Scenario, y: Array) -> Records:
           else new_estimator(source, omega, x_m0))
     LS = new_records(link_dtype(n, m))
     LS["last_leader_t"], LS["x_link"] = math.nan, x_m0
-    PF = compiled_records(sc, follower_params(sc))
-
-    def free(*records: np.ndarray) -> list[np.ndarray]:
-        return [compiled_records(sc, r) for r in records]
-
-    PL, W, ES, LS, Em, Ef, Am, Af = free(leader_params(sc), new_watchdog(n, n_f=n_f), ES, LS,
-                                         *enc, *drives)
+    PL, PF, W, ES, LS, Em, Ef, Am, Af = (
+        compiled_records(sc, r) for r in (leader_params(sc), follower_params(sc),
+                                          new_watchdog(n, n_f=n_f), ES, LS, *enc, *drives))
     return Records(PL=PL, PF=PF, RS=RS, S=initial_virtual_state(PF, q_v0, z0), W=W, ES=ES,
                    LS=LS, SS=SS, Em=Em, Ef=Ef, Bm=sensor_buffer(n, capacity),
                    Bf=sensor_buffer(n_f, capacity), Am=Am, Af=Af)
